@@ -1,0 +1,156 @@
+"""Fault detection and recovery: which inputs can be trusted this cycle.
+
+Pure logic fed once per control cycle with ages, flags and counters from the drivers. Every
+active fault commands (0, 0) in the cycle it is detected (the runtime checks ``active``).
+
+Recovery, as documented in the README:
+- perception timeout / perception fault (SensorState FAULT or a stale cycle): clear after
+  ``recovery_cycles`` healthy complete cycles in a row; the navigation core then re-enters
+  INITIAL (re-entry rule) — signalled by ``restart_core``.
+- motor timeout: clears when WHEEL_STATUS is fresh again; the core re-enters INITIAL.
+- bus errors, bad frames: clear after a whole window under the limit; the core re-enters.
+- operator timeout: the supervisor pauses; clears with the next OPERATOR_COMMAND.
+- motor fault, stop timeout, navigation give-up, loop overrun: latched until RESET.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntFlag
+
+from firmware.config_schema import LoopConfig, TimeoutsConfig
+
+
+class Fault(IntFlag):
+    """CONTROLLER_STATUS `Faults` bits (512 is rowpilot's extension of the spare bits)."""
+
+    NONE = 0
+    PERCEPTION_TIMEOUT = 1
+    PERCEPTION_FAULT = 2
+    MOTOR_TIMEOUT = 4
+    MOTOR_FAULT = 8
+    STOP_TIMEOUT = 16
+    LOOP_OVERRUN = 32
+    BUS_ERROR = 64
+    BAD_FRAMES = 128
+    OPERATOR_TIMEOUT = 256
+    NAVIGATION_GIVE_UP = 512
+
+
+LATCHED_FAULTS = Fault.MOTOR_FAULT | Fault.STOP_TIMEOUT | Fault.LOOP_OVERRUN | Fault.NAVIGATION_GIVE_UP
+# Faults after which the navigation core restarts from INITIAL once they clear.
+RESTARTING_FAULTS = (Fault.PERCEPTION_TIMEOUT | Fault.PERCEPTION_FAULT | Fault.MOTOR_TIMEOUT
+                     | Fault.BUS_ERROR | Fault.BAD_FRAMES)
+
+SENSOR_STATE_DEGRADED = 1
+SENSOR_STATE_FAULT = 2
+
+
+@dataclass(slots=True)
+class FaultInputs:
+    """Filled by the runtime each cycle (preallocated, mutated in place)."""
+
+    perception_age: float = float("inf")
+    new_perception_cycle: bool = False
+    sensor_state: int = 3
+    latency_ms: int = 0
+    motor_status_age: float = float("inf")
+    motor_fault: bool = False
+    operator_age: float = float("inf")
+    stop_timeout: bool = False
+    navigation_give_up: bool = False
+    loop_lagging: bool = False
+    rejected_frames_total: int = 0
+    bus_errors_total: int = 0
+
+
+class _WindowCounter:
+    """Counts increments of a running total over tumbling windows of fixed length."""
+
+    __slots__ = ("_base", "_limit", "_start", "_window", "over")
+
+    def __init__(self, window_s: float, limit: int) -> None:
+        self._window = window_s
+        self._limit = limit
+        self._start = float("-inf")
+        self._base = 0
+        self.over = False
+
+    def update(self, total: int, now: float) -> bool:
+        if now - self._start >= self._window:
+            # A whole window under the limit clears the condition.
+            if total - self._base <= self._limit:
+                self.over = False
+            self._start = now
+            self._base = total
+        if total - self._base > self._limit:
+            self.over = True
+        return self.over
+
+
+class FaultMonitor:
+    def __init__(self, timeouts: TimeoutsConfig, loop: LoopConfig) -> None:
+        self._timeouts = timeouts
+        self._lag_fault_cycles = loop.lag_fault_cycles
+        self._bad_frames = _WindowCounter(timeouts.bad_frame_window_s, timeouts.bad_frame_limit)
+        self._bus_errors = _WindowCounter(timeouts.bad_frame_window_s, timeouts.bus_error_limit)
+        self._healthy_cycles = 0
+        self._lag_cycles = 0
+        self.active = Fault.NONE
+        self.raised = Fault.NONE  # bits that became active in the last update (log once)
+        self.cleared = Fault.NONE  # bits that cleared in the last update
+        self.restart_core = False  # a restarting fault cleared and nothing else is active
+        self.speed_scale_degraded = False
+
+    def update(self, inputs: FaultInputs, now: float) -> Fault:
+        timeouts = self._timeouts
+        previous = self.active
+        faults = previous & LATCHED_FAULTS
+
+        # Perception: a timeout, or a stale or faulty cycle, holds until N healthy cycles.
+        perception_bad = Fault.NONE
+        if inputs.perception_age > timeouts.perception_s:
+            perception_bad |= Fault.PERCEPTION_TIMEOUT
+        if inputs.new_perception_cycle:
+            if (inputs.sensor_state == SENSOR_STATE_FAULT
+                    or inputs.latency_ms > timeouts.perception_latency_max_ms):
+                perception_bad |= Fault.PERCEPTION_FAULT
+                self._healthy_cycles = 0
+            elif not perception_bad:
+                self._healthy_cycles += 1
+        if perception_bad & Fault.PERCEPTION_TIMEOUT:
+            self._healthy_cycles = 0
+        held = previous & (Fault.PERCEPTION_TIMEOUT | Fault.PERCEPTION_FAULT)
+        if held and self._healthy_cycles < timeouts.recovery_cycles:
+            perception_bad |= held
+        faults |= perception_bad
+        self.speed_scale_degraded = inputs.sensor_state == SENSOR_STATE_DEGRADED
+
+        if inputs.motor_status_age > timeouts.motor_status_s:
+            faults |= Fault.MOTOR_TIMEOUT
+        if inputs.motor_fault:
+            faults |= Fault.MOTOR_FAULT
+        if inputs.stop_timeout:
+            faults |= Fault.STOP_TIMEOUT
+        if inputs.navigation_give_up:
+            faults |= Fault.NAVIGATION_GIVE_UP
+        self._lag_cycles = self._lag_cycles + 1 if inputs.loop_lagging else 0
+        if self._lag_cycles >= self._lag_fault_cycles:
+            faults |= Fault.LOOP_OVERRUN
+        if self._bad_frames.update(inputs.rejected_frames_total, now):
+            faults |= Fault.BAD_FRAMES
+        if self._bus_errors.update(inputs.bus_errors_total, now):
+            faults |= Fault.BUS_ERROR
+        if timeouts.operator_keepalive_s > 0.0 and inputs.operator_age > timeouts.operator_keepalive_s:
+            faults |= Fault.OPERATOR_TIMEOUT
+
+        self.active = faults
+        self.raised = faults & ~previous
+        self.cleared = previous & ~faults
+        self.restart_core = bool(self.cleared & RESTARTING_FAULTS) and not (faults & RESTARTING_FAULTS)
+        return faults
+
+    def reset(self) -> None:
+        """Operator RESET: clear latched faults (live conditions come back next update)."""
+        self.active &= ~LATCHED_FAULTS
+        self._lag_cycles = 0
