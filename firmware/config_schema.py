@@ -12,6 +12,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from firmware.errors import ConfigError
+
 
 def setting(
     default: Any,
@@ -171,6 +173,46 @@ class FuzzyConfig:
     universe_points: int = setting(401, "output universe resolution for the centroid",
                                    low=51, high=10_001)
     cache_dir: str = setting("", "compiled table cache; empty = $CACHE_DIRECTORY or ~/.cache")
+
+    def validate(self, prefix: str) -> None:
+        """Cross-field checks: term/peak lists agree and the rule table is complete."""
+        base = f"{prefix}." if prefix else ""
+        for name, low, high in (("position", None, None), ("orientation", None, None),
+                                ("output", -1.0, 1.0)):
+            terms: list[str] = getattr(self, f"{name}_terms")
+            peaks: list[float] = getattr(self, f"{name}_peaks")
+            if len(terms) < 2:
+                raise ConfigError(f"{base}{name}_terms: at least two terms are needed, "
+                                  f"got {len(terms)}")
+            if len(set(terms)) != len(terms):
+                raise ConfigError(f"{base}{name}_terms: term names must be unique, got {terms}")
+            if len(peaks) != len(terms):
+                raise ConfigError(f"{base}{name}_peaks: {len(peaks)} peaks for "
+                                  f"{len(terms)} terms in {name}_terms")
+            for index in range(1, len(peaks)):
+                if not peaks[index] > peaks[index - 1]:
+                    raise ConfigError(f"{base}{name}_peaks[{index}]: peaks must be strictly "
+                                      f"increasing, got {peaks[index - 1]} then {peaks[index]}")
+            if low is not None and high is not None and (peaks[0] < low or peaks[-1] > high):
+                raise ConfigError(f"{base}{name}_peaks: wheel output peaks must lie in "
+                                  f"[{low}, {high}], got {peaks[0]} .. {peaks[-1]}")
+        rows, columns = len(self.orientation_terms), len(self.position_terms)
+        outputs = set(self.output_terms)
+        if len(self.rules) != rows:
+            raise ConfigError(f"{base}rules: expected {rows} rows (one per orientation term), "
+                              f"got {len(self.rules)}")
+        for row_index, row in enumerate(self.rules):
+            if len(row) != columns:
+                raise ConfigError(f"{base}rules[{row_index}]: expected {columns} entries "
+                                  f"(one per position term), got {len(row)}")
+            for column_index, pair in enumerate(row):
+                where = f"{base}rules[{row_index}][{column_index}]"
+                if len(pair) != 2:
+                    raise ConfigError(f"{where}: expected [left term, right term], got {pair}")
+                for side, term in zip(("left", "right"), pair, strict=True):
+                    if term not in outputs:
+                        raise ConfigError(f"{where}: unknown {side} output term {term!r} "
+                                          f"(one of: {', '.join(self.output_terms)})")
 
 
 @dataclass(slots=True, frozen=True)
