@@ -1,0 +1,139 @@
+"""The simulated robot: differential drive, wheel dynamics and the body footprint.
+
+Each wheel follows its commanded rim speed with a first-order lag (``plant.wheel_lag_s``)
+whose rate is capped by ``plant.max_acceleration``. The pose is integrated in fixed
+sub-steps of ``plant.integration_step_s`` counted from time 0, so a run is the same for
+the same sequence of ``command``/``advance`` calls whatever the caller's timing.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from firmware.config_schema import VehicleConfig
+from tools.bench.field import Field
+from tools.bench.scenario_schema import STREAM_PLANT, PlantConfig
+
+CLEARANCE_SEARCH_M = 5.0  # stems farther than this from the body do not count for clearance
+
+
+@dataclass(slots=True)
+class RobotState:
+    x: float  # field frame, m
+    y: float
+    heading: float  # rad, wrapped to [−π, π]
+    left_speed: float  # actual wheel rim speeds, m/s
+    right_speed: float
+    time: float  # simulated time of this state, s
+    distance: float  # path length of the body centre so far, m
+
+
+class RobotModel:
+    def __init__(self, vehicle: VehicleConfig, plant: PlantConfig, seed: int) -> None:
+        self.vehicle = vehicle
+        self.plant = plant
+        self.state = RobotState(plant.start_x, plant.start_y,
+                                math.remainder(plant.start_heading, math.tau),
+                                0.0, 0.0, 0.0, 0.0)
+        self._rng = np.random.default_rng([seed, STREAM_PLANT])
+        self._step = plant.integration_step_s
+        self._steps_done = 0
+        lag = plant.wheel_lag_s
+        self._lag_gain = 1.0 if lag <= 0.0 else -math.expm1(-self._step / lag)
+        self._max_delta = plant.max_acceleration * self._step
+        self._command_left = 0.0
+        self._command_right = 0.0
+        self._half_length = 0.5 * vehicle.body_length
+        self._half_width = 0.5 * vehicle.body_width
+        self._half_diagonal = math.hypot(self._half_length, self._half_width)
+
+    def command(self, left: float, right: float) -> None:
+        """Set the commanded wheel rim speeds (m/s); they hold until the next command."""
+        self._command_left = left
+        self._command_right = right
+
+    def advance(self, now: float) -> None:
+        """Integrate up to simulated time ``now`` (whole sub-steps; a remainder waits)."""
+        target = math.floor(now / self._step + 1e-6)
+        count = target - self._steps_done
+        if count <= 0:
+            return
+        state = self.state
+        step = self._step
+        gain = self._lag_gain
+        limit = self._max_delta
+        track = self.vehicle.track_width
+        left, right = state.left_speed, state.right_speed
+        command_left, command_right = self._command_left, self._command_right
+        x, y, heading, distance = state.x, state.y, state.heading, state.distance
+        for _ in range(count):
+            change = (command_left - left) * gain
+            left += limit if change > limit else (-limit if change < -limit else change)
+            change = (command_right - right) * gain
+            right += limit if change > limit else (-limit if change < -limit else change)
+            speed = 0.5 * (left + right)
+            turn = (right - left) / track
+            middle = heading + 0.5 * turn * step  # midpoint rule: second order in the step
+            x += speed * math.cos(middle) * step
+            y += speed * math.sin(middle) * step
+            heading += turn * step
+            distance += abs(speed) * step
+        state.x, state.y, state.distance = x, y, distance
+        state.heading = math.remainder(heading, math.tau)
+        state.left_speed, state.right_speed = left, right
+        self._steps_done = target
+        state.time = target * step
+
+    def measured_speeds(self) -> tuple[float, float]:
+        """Wheel speeds as the encoders report them (seeded Gaussian noise)."""
+        sigma = self.plant.speed_noise
+        state = self.state
+        if sigma <= 0.0:
+            return state.left_speed, state.right_speed
+        noise = self._rng.standard_normal(2) * sigma
+        return state.left_speed + float(noise[0]), state.right_speed + float(noise[1])
+
+    def corners(self) -> np.ndarray:
+        """The body rectangle's corners in the field frame, (4, 2), anticlockwise."""
+        state = self.state
+        cos_h, sin_h = math.cos(state.heading), math.sin(state.heading)
+        local = np.array([[self._half_length, self._half_width],
+                          [-self._half_length, self._half_width],
+                          [-self._half_length, -self._half_width],
+                          [self._half_length, -self._half_width]])
+        rotation = np.array([[cos_h, -sin_h], [sin_h, cos_h]])
+        return local @ rotation.T + np.array([state.x, state.y])
+
+    def to_robot_frame(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Field-frame points in the robot frame (SPEC §1: x forward, y left)."""
+        state = self.state
+        cos_h, sin_h = math.cos(state.heading), math.sin(state.heading)
+        dx = x - state.x
+        dy = y - state.y
+        return cos_h * dx + sin_h * dy, -sin_h * dx + cos_h * dy
+
+    def _stem_gaps(self, field: Field, reach: float) -> tuple[np.ndarray, np.ndarray]:
+        """Nearby stem indices and their surface distance to the body (≤ 0: touching)."""
+        state = self.state
+        nearby = field.near(state.x, state.y, self._half_diagonal + reach)
+        along, across = self.to_robot_frame(field.stem_x[nearby], field.stem_y[nearby])
+        outside_x = np.maximum(np.abs(along) - self._half_length, 0.0)
+        outside_y = np.maximum(np.abs(across) - self._half_width, 0.0)
+        return nearby, np.hypot(outside_x, outside_y) - field.stem_radius
+
+    def contacts(self, field: Field) -> set[int]:
+        """Indices of the stems the body touches now (stem radius counted)."""
+        nearby, gaps = self._stem_gaps(field, field.stem_radius)
+        return {int(index) for index in nearby[gaps <= 0.0]}
+
+    def clearance(self, field: Field) -> float:
+        """Smallest distance from the body rectangle to a stem surface, m.
+
+        Negative when a stem overlaps the body; ``math.inf`` when no stem lies within
+        ``CLEARANCE_SEARCH_M`` of the body.
+        """
+        _, gaps = self._stem_gaps(field, CLEARANCE_SEARCH_M)
+        return float(gaps.min()) if gaps.size else math.inf
