@@ -1,0 +1,88 @@
+"""candump ``-l`` log lines, written deterministically, with an optional size-bounded rotation.
+
+Format (can-utils ``candump -l``, read by ``canplayer``, python-can and ``cantools decode``):
+``(1700000000.123456) can0 101#0011223344556677``. Received frames and sent frames are
+both written; the direction does not exist in this format, so replay tells them apart by ID.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import TextIO
+
+import can
+
+_HEX = [f"{value:02X}" for value in range(256)]
+
+
+def format_frame(message: can.Message, channel: str) -> str:
+    """One candump -l line for ``message`` (six decimals: microsecond timestamps)."""
+    if message.is_extended_id:
+        identifier = f"{message.arbitration_id:08X}"
+    else:
+        identifier = f"{message.arbitration_id:03X}"
+    if message.is_remote_frame:
+        body = "R"
+    else:
+        data = "".join([_HEX[value] for value in message.data[: message.dlc]])
+        if message.is_fd:  # candump: ID##<flags nibble><data>, BRS = 1, ESI = 2
+            flags = (1 if message.bitrate_switch else 0) | (2 if message.error_state_indicator else 0)
+            body = f"#{flags:X}{data}"
+        else:
+            body = data
+    return f"({message.timestamp:.6f}) {channel} {identifier}#{body}\n"
+
+
+class CandumpWriter:
+    """Writes frames to one candump log; ``max_bytes`` > 0 rotates it like logrotate.
+
+    On rotation ``rowpilot.log`` becomes ``rowpilot.log.1`` (older ones shift up to
+    ``backups``; the oldest is removed), so the newest traffic is always in ``path``.
+    """
+
+    def __init__(self, path: str | Path, channel: str = "can0", max_bytes: int = 0,
+                 backups: int = 5) -> None:
+        self.path = Path(path)
+        self.channel = channel
+        self.max_bytes = max_bytes
+        self.backups = backups
+        self.frames = 0
+        self.rotations = 0
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file: TextIO = self.path.open("w", encoding="ascii", newline="\n")
+        self._size = 0
+
+    def write(self, message: can.Message) -> None:
+        line = format_frame(message, self.channel)
+        if self.max_bytes and self._size + len(line) > self.max_bytes:
+            self._rotate()
+        self._file.write(line)
+        self._size += len(line)
+        self.frames += 1
+
+    def _rotate(self) -> None:
+        self._file.close()
+        if self.backups > 0:
+            for index in range(self.backups - 1, 0, -1):
+                older = self.path.with_name(f"{self.path.name}.{index}")
+                if older.exists():
+                    os.replace(older, self.path.with_name(f"{self.path.name}.{index + 1}"))
+            os.replace(self.path, self.path.with_name(f"{self.path.name}.1"))
+        self._file = self.path.open("w", encoding="ascii", newline="\n")
+        self._size = 0
+        self.rotations += 1
+
+    def flush(self) -> None:
+        self._file.flush()
+
+    def close(self) -> None:
+        if not self._file.closed:
+            self._file.flush()
+            self._file.close()
+
+    def __enter__(self) -> CandumpWriter:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
