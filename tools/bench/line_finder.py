@@ -1,0 +1,183 @@
+"""The perception board's line finder: sequential RANSAC on the merged LiDAR points.
+
+All hypotheses are scored in one matrix product (points × hypotheses). Lines are then
+taken greedily: the hypothesis with the most inliers among the points not yet used is
+refined by total least squares (twice, re-gathering its inliers), its inliers are removed
+and the remaining hypotheses' counts drop by the removed points. Total least squares
+treats x and y alike, so a row seen at any angle (the robot turning up to ±90°) is fitted
+as faithfully as one straight ahead. Each line is reported as the segment its inliers
+cover: where the stems end within sensor range, the segment ends (row ends, long gaps).
+
+The random pairs come from a table drawn once from the seeded generator, so the result
+is a pure function of the points (a replayed cycle gives the same lines).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from tools.bench.scenario_schema import STREAM_LINE_FINDER, SensorConfig
+
+COORDINATE_LIMIT_LOW = -20.48  # DBC range of FirstX/FirstY/LastX/LastY, m
+COORDINATE_LIMIT_HIGH = 20.475
+LOCAL_WINDOW = 12  # half the hypotheses pair a point with one of its next scan neighbours
+
+
+@dataclass(slots=True, frozen=True)
+class LineSegment:
+    """A fitted line in the robot frame; first point has the smaller x (SPEC §1)."""
+
+    first_x: float
+    first_y: float
+    last_x: float
+    last_y: float
+    slope: float  # a of y = a·x + b, from the two points
+    intercept: float  # b
+    inliers: int
+
+
+@dataclass(slots=True, frozen=True)
+class LineFinderResult:
+    left: LineSegment | None  # nearest line with b > 0
+    right: LineSegment | None  # nearest line with b < 0
+    line_count: int  # lines found in total
+    point_count: int  # points the fit saw
+    lines: tuple[LineSegment, ...]  # every line found, in the order found
+
+
+class LineFinder:
+    def __init__(self, sensor: SensorConfig, seed: int) -> None:
+        self.threshold = sensor.line_inlier_threshold
+        self.min_inliers = sensor.line_min_inliers
+        self.max_lines = sensor.line_max_count
+        rng = np.random.default_rng([seed, STREAM_LINE_FINDER])
+        self._draws = rng.random((2, sensor.line_hypotheses))
+        self._local = np.arange(sensor.line_hypotheses) % 2 == 0
+        self._pair_cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._across = np.zeros(2)  # reused direction buffers of the refit
+        self._along = np.zeros(2)
+
+    def find(self, points: np.ndarray) -> LineFinderResult:
+        """Lines in ``points`` (robot frame, (N, 2)) and the left/right selection."""
+        count = int(points.shape[0])
+        if count < max(self.min_inliers, 2):
+            return LineFinderResult(None, None, 0, count, ())
+        first, second = self._pairs(count)
+        start = points[first]
+        direction = points[second] - start
+        length = np.hypot(direction[:, 0], direction[:, 1])
+        usable = length > 1e-6
+        length[~usable] = np.inf  # a degenerate pair gets a zero normal ...
+        # Hypothesis h as (nx, ny, c): point p is an inlier when |n·p − c| < threshold.
+        hypotheses = np.empty((3, first.size), dtype=np.float32)
+        np.divide(-direction[:, 1], length, out=hypotheses[0], casting="unsafe")
+        np.divide(direction[:, 0], length, out=hypotheses[1], casting="unsafe")
+        hypotheses[2] = hypotheses[0] * start[:, 0] + hypotheses[1] * start[:, 1]
+        hypotheses[2, ~usable] = np.inf  # ... and an unreachable offset: no inliers
+        augmented = np.empty((count, 3), dtype=np.float32)
+        augmented[:, :2] = points
+        augmented[:, 2] = -1.0
+        residual = augmented @ hypotheses  # (N, H), float32 is plenty for a few cm
+        np.abs(residual, out=residual)
+        votes = np.less(residual, self.threshold, out=residual, casting="unsafe")  # 1 = inlier
+        # Per-point moments: one product gives count, sums and second moments of a subset.
+        moments = np.empty((count, 6))
+        moments[:, 0] = 1.0
+        moments[:, 1:3] = points
+        np.multiply(points, points, out=moments[:, 3:5])
+        np.multiply(points[:, 0], points[:, 1], out=moments[:, 5])
+        remaining = np.ones(count, dtype=bool)
+        counts = votes.sum(axis=0)
+        lines: list[LineSegment] = []
+        for _ in range(2 * self.max_lines):  # bounded: refused hypotheses also use a turn
+            if len(lines) >= self.max_lines:
+                break
+            best = int(np.argmax(counts))
+            if counts[best] < self.min_inliers:
+                break
+            members = (votes[:, best] > 0.0) & remaining
+            segment, members = self._refine(points, moments, members, remaining)
+            counts[best] = -1.0
+            if segment is None:
+                continue
+            lines.append(segment)
+            remaining &= ~members
+            counts -= members.astype(np.float32) @ votes
+        left, right = _select(lines)
+        return LineFinderResult(left, right, len(lines), count, tuple(lines))
+
+    def _pairs(self, count: int) -> tuple[np.ndarray, np.ndarray]:
+        cached = self._pair_cache.get(count)
+        if cached is not None:
+            return cached
+        first = (self._draws[0] * count).astype(np.intp)
+        window = min(LOCAL_WINDOW, count - 1)
+        local = (first + 1 + (self._draws[1] * window).astype(np.intp)) % count
+        anywhere = (self._draws[1] * count).astype(np.intp)
+        anywhere = np.where(anywhere == first, (first + 1) % count, anywhere)
+        pairs = first, np.where(self._local, local, anywhere)
+        self._pair_cache[count] = pairs  # bounded: count ≤ the LiDARs' beams
+        return pairs
+
+    def _refine(self, points: np.ndarray, moments: np.ndarray, members: np.ndarray,
+                remaining: np.ndarray) -> tuple[LineSegment | None, np.ndarray]:
+        """Total-least-squares refit, twice re-gathering inliers among unused points."""
+        along, across = self._along, self._across
+        centre_x = centre_y = 0.0
+        for _ in range(2):
+            total, sum_x, sum_y, sum_xx, sum_yy, sum_xy = (members @ moments).tolist()
+            if total < self.min_inliers:
+                return None, members
+            centre_x, centre_y = sum_x / total, sum_y / total
+            sxx = sum_xx - sum_x * centre_x
+            syy = sum_yy - sum_y * centre_y
+            sxy = sum_xy - sum_x * centre_y
+            angle = 0.5 * math.atan2(2.0 * sxy, sxx - syy)  # principal axis of the inliers
+            along_x, along_y = math.cos(angle), math.sin(angle)
+            along[0], along[1] = along_x, along_y
+            across[0], across[1] = -along_y, along_x
+            distance = points @ across
+            distance -= centre_y * along_x - centre_x * along_y
+            np.abs(distance, out=distance)
+            members = (distance < self.threshold) & remaining
+        inliers = int(np.count_nonzero(members))
+        if inliers < self.min_inliers:
+            return None, members
+        position = points[members] @ along
+        along_x, along_y = along.tolist()
+        shift = centre_x * along_x + centre_y * along_y
+        low, high = float(position.min()) - shift, float(position.max()) - shift
+        ends = [(centre_x + along_x * low, centre_y + along_y * low),
+                (centre_x + along_x * high, centre_y + along_y * high)]
+        ends.sort()
+        return _segment(ends[0], ends[1], inliers), members
+
+
+def _clip(value: float) -> float:
+    return min(max(value, COORDINATE_LIMIT_LOW), COORDINATE_LIMIT_HIGH)
+
+
+def _segment(first: tuple[float, float], last: tuple[float, float],
+             inliers: int) -> LineSegment:
+    first_x, first_y = _clip(first[0]), _clip(first[1])
+    last_x, last_y = _clip(last[0]), _clip(last[1])
+    run = last_x - first_x
+    # A line exactly along y has no finite slope; a tiny run keeps sign and magnitude sane.
+    slope = (last_y - first_y) / (run if run > 1e-12 else 1e-12)
+    intercept = first_y - slope * first_x
+    return LineSegment(first_x, first_y, last_x, last_y, slope, intercept, inliers)
+
+
+def _select(lines: list[LineSegment]) -> tuple[LineSegment | None, LineSegment | None]:
+    left: LineSegment | None = None
+    right: LineSegment | None = None
+    for line in lines:
+        if line.intercept > 0.0:
+            if left is None or line.intercept < left.intercept:
+                left = line
+        elif line.intercept < 0.0 and (right is None or line.intercept > right.intercept):
+            right = line
+    return left, right
