@@ -7,6 +7,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 import can
+from cantools.autosar.end_to_end import compute_profile2_crc
 
 _channel_numbers = itertools.count()
 
@@ -42,3 +43,10 @@ def with_data(message: can.Message, data: bytes | bytearray, **flags: object) ->
         "check": False}
     fields.update(flags)
     return can.Message(**fields)  # type: ignore[arg-type]
+
+
+def reference_crc(data: bytes | bytearray, data_id: int) -> int:
+    """cantools' profile-2 CRC (the reference the table CRC is proved against)."""
+    crc = compute_profile2_crc(bytes(data), data_id)
+    assert crc is not None
+    return int(crc)

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import math
 import random
+from typing import Any
 
 import pytest
-from cantools.autosar.end_to_end import compute_profile2_crc
+from can_test_support import reference_crc
 
 from drivers.can_contract import MESSAGES, MessageContract
 from drivers.can_database import load_database
@@ -38,14 +39,14 @@ def test_round_trip_against_cantools(contract: MessageContract) -> None:
     for _ in range(300):
         physical = _random_values(contract, generator)
         data = codec.encode(codec.values_from(physical))
-        assert data[0] == compute_profile2_crc(bytes(data), contract.data_id)
-        decoded = database.decode_message(contract.frame_id, bytes(data), decode_choices=False)
+        assert data[0] == reference_crc(data, contract.data_id)
+        decoded: dict[str, Any] = dict(
+            database.decode_message(contract.frame_id, bytes(data), decode_choices=False))
         for name, value in physical.items():
             assert math.isclose(decoded[name], value, abs_tol=1e-9), name
         # and the other way: cantools encodes, we decode
-        reference = dict(decoded)
-        reference_data = bytearray(message.encode(reference, strict=False))
-        reference_data[0] = compute_profile2_crc(bytes(reference_data), contract.data_id)
+        reference_data = bytearray(message.encode(decoded, strict=False))
+        reference_data[0] = reference_crc(reference_data, contract.data_id)
         ours = codec.decode(reference_data)
         for name, value in physical.items():
             assert math.isclose(ours[name], value, abs_tol=1e-9), name
@@ -83,7 +84,7 @@ def test_enumeration_beyond_its_table_is_out_of_range() -> None:
     codec = _codec("OPERATOR_COMMAND")
     data = codec.encode(codec.values_from({"Command": 4}))
     data[1] = (data[1] & 0x0F) | (9 << 4)  # Command 9 does not exist
-    data[0] = compute_profile2_crc(bytes(data), codec.data_id)
+    data[0] = reference_crc(data, codec.data_id)
     assert codec.decode_into(data, codec.new_values()) is RejectReason.OUT_OF_RANGE
 
 

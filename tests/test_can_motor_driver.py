@@ -5,8 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from can_test_support import through_bus, virtual_pair, with_data
-from cantools.autosar.end_to_end import compute_profile2_crc
+from can_test_support import reference_crc, through_bus, virtual_pair, with_data
 
 from drivers.can_database import load_database
 from drivers.controller_status import ControllerStatusEncoder
@@ -67,7 +66,7 @@ def test_wheel_status_rejects_every_reason() -> None:
     repeat = peer.message(0.3, 0.3, True, False, 0, timestamp=1.02, counter=0)
     out_of_range = bytearray(peer.message(0.3, 0.3, True, False, 0, 1.03, counter=1).data)
     out_of_range[2] = 64  # FaultCode has bits up to 32
-    out_of_range[0] = compute_profile2_crc(bytes(out_of_range), 0x31)
+    out_of_range[0] = reference_crc(out_of_range, 0x31)
     bad_crc = bytearray(good.data)
     bad_crc[3] ^= 0x80
     frames = [
@@ -95,7 +94,7 @@ def test_operator_link() -> None:
     peer = OperatorPeer(database)
     bad = bytearray(peer.message(OperatorCommand.START, 3, 0.9, counter=9).data)
     bad[1] = (bad[1] & 0x0F) | (12 << 4)  # no such command
-    bad[0] = compute_profile2_crc(bytes(bad), 0x10)
+    bad[0] = reference_crc(bad, 0x10)
     with virtual_pair() as (sender, receiver):
         assert not link.handle(through_bus(sender, receiver,
                                            with_data(peer.message(1, 0, 0.9), bad)))

@@ -6,8 +6,7 @@ import math
 
 import can
 import pytest
-from can_test_support import through_bus, virtual_pair, with_data
-from cantools.autosar.end_to_end import compute_profile2_crc
+from can_test_support import reference_crc, through_bus, virtual_pair, with_data
 
 from drivers.can_database import load_database
 from drivers.message_state import RejectReason
@@ -131,7 +130,7 @@ def test_line_with_valid_bit_zero_carries_no_model(board: PerceptionBoard,
     # clear LeftValid in the status frame; the left frame still has coordinates
     data = bytearray(status.data)
     data[1] &= ~(1 << 4) & 0xFF
-    data[0] = compute_profile2_crc(bytes(data), 0x20)
+    data[0] = reference_crc(data, 0x20)
     assert _feed(board, [with_data(status, data), left, right])[-1] is True
     left_model = board.snapshot.left
     assert not left_model.valid and left_model.first_x == 0.0 and left_model.slope == 0.0
