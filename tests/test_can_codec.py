@@ -41,7 +41,7 @@ def test_round_trip_against_cantools(contract: MessageContract) -> None:
         data = codec.encode(codec.values_from(physical))
         assert data[0] == reference_crc(data, contract.data_id)
         decoded: dict[str, Any] = dict(
-            database.decode_message(contract.frame_id, bytes(data), decode_choices=False))
+            database.decode_message(contract.frame_id, bytes(data), decode_choices=False))  # type: ignore[arg-type]
         for name, value in physical.items():
             assert math.isclose(decoded[name], value, abs_tol=1e-9), name
         # and the other way: cantools encodes, we decode
