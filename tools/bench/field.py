@@ -58,6 +58,22 @@ class Field:
             missing=missing,
         )
 
+    @classmethod
+    def from_stems(cls, x: np.ndarray, y: np.ndarray, stem_radius: float,
+                   rows: np.ndarray | None = None) -> Field:
+        """A hand-made field (tests, imported maps); stems are re-sorted by x."""
+        stem_x = np.asarray(x, dtype=np.float64)
+        stem_y = np.asarray(y, dtype=np.float64)
+        if stem_x.shape != stem_y.shape or stem_x.ndim != 1:
+            raise ValueError("stem x and y must be 1-D arrays of the same length")
+        row_index = (np.zeros(stem_x.size, dtype=np.int32) if rows is None
+                     else np.asarray(rows, dtype=np.int32))
+        order = np.argsort(stem_x, kind="stable")
+        config = FieldConfig(stem_radius=stem_radius)
+        return cls(config, np.ascontiguousarray(stem_x[order]),
+                   np.ascontiguousarray(stem_y[order]), np.ascontiguousarray(row_index[order]),
+                   stem_radius, 0, 0)
+
     @property
     def count(self) -> int:
         return int(self.stem_x.shape[0])

@@ -95,7 +95,7 @@ class LineFinder:
         for _ in range(2 * self.max_lines):  # bounded: refused hypotheses also use a turn
             if len(lines) >= self.max_lines:
                 break
-            best = int(np.argmax(counts))
+            best = int(counts.argmax())
             if counts[best] < self.min_inliers:
                 break
             members = (votes[:, best] > 0.0) & remaining
