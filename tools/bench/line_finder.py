@@ -53,6 +53,7 @@ class LineFinder:
         self.threshold = sensor.line_inlier_threshold
         self.min_inliers = sensor.line_min_inliers
         self.max_lines = sensor.line_max_count
+        self.min_length = sensor.line_min_length
         rng = np.random.default_rng([seed, STREAM_LINE_FINDER])
         self._draws = rng.random((2, sensor.line_hypotheses))
         self._local = np.arange(sensor.line_hypotheses) % 2 == 0
@@ -99,8 +100,11 @@ class LineFinder:
             if counts[best] < self.min_inliers:
                 break
             members = (votes[:, best] > 0.0) & remaining
-            segment, members = self._refine(points, moments, members, remaining)
+            segment, members, clutter = self._refine(points, moments, members, remaining)
             counts[best] = -1.0
+            if clutter:  # too short for a row (one stem's arc): drop its points
+                remaining &= ~members
+                counts -= members.astype(np.float32) @ votes
             if segment is None:
                 continue
             lines.append(segment)
@@ -123,14 +127,17 @@ class LineFinder:
         return pairs
 
     def _refine(self, points: np.ndarray, moments: np.ndarray, members: np.ndarray,
-                remaining: np.ndarray) -> tuple[LineSegment | None, np.ndarray]:
-        """Total-least-squares refit, twice re-gathering inliers among unused points."""
+                remaining: np.ndarray) -> tuple[LineSegment | None, np.ndarray, bool]:
+        """Total-least-squares refit, twice re-gathering inliers among unused points.
+
+        Returns the segment (None when refused), its inliers, and whether they are clutter.
+        """
         along, across = self._along, self._across
         centre_x = centre_y = 0.0
         for _ in range(2):
             total, sum_x, sum_y, sum_xx, sum_yy, sum_xy = (members @ moments).tolist()
             if total < self.min_inliers:
-                return None, members
+                return None, members, False
             centre_x, centre_y = sum_x / total, sum_y / total
             sxx = sum_xx - sum_x * centre_x
             syy = sum_yy - sum_y * centre_y
@@ -145,15 +152,17 @@ class LineFinder:
             members = (distance < self.threshold) & remaining
         inliers = int(np.count_nonzero(members))
         if inliers < self.min_inliers:
-            return None, members
+            return None, members, False
         position = points[members] @ along
         along_x, along_y = along.tolist()
         shift = centre_x * along_x + centre_y * along_y
         low, high = float(position.min()) - shift, float(position.max()) - shift
+        if high - low < self.min_length:
+            return None, members, True
         ends = [(centre_x + along_x * low, centre_y + along_y * low),
                 (centre_x + along_x * high, centre_y + along_y * high)]
         ends.sort()
-        return _segment(ends[0], ends[1], inliers), members
+        return _segment(ends[0], ends[1], inliers), members, False
 
 
 def _clip(value: float) -> float:

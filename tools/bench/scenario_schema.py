@@ -58,9 +58,13 @@ class SensorConfig:
              "+body_length/2 + offset looking +x, rear at −body_length/2 − offset looking −x)",
         low=-10.0, high=10.0)
     line_inlier_threshold: float = setting(
-        0.05, "line finder: largest point-to-line distance of an inlier, m", low=0.001, high=1.0)
+        0.06, "line finder: largest point-to-line distance of an inlier, m (cover range "
+              "noise, stem radius and plant jitter)", low=0.001, high=1.0)
     line_min_inliers: int = setting(8, "line finder: fewest inliers of a reported line",
                                     low=2, high=10_000)
+    line_min_length: float = setting(
+        0.4, "line finder: shortest reported segment, m (one stem's arc is no row)",
+        low=0.0, high=100.0)
     line_max_count: int = setting(8, "line finder: most lines extracted per cycle",
                                   low=1, high=64)
     line_hypotheses: int = setting(192, "line finder: RANSAC hypotheses per cycle",
