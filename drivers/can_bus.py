@@ -9,6 +9,7 @@ from typing import Any
 
 import can
 
+from drivers.socketcand_timestamps import TimestampedSocketcandBus
 from firmware.config_schema import BusConfig
 from firmware.errors import BusError
 
@@ -40,6 +41,7 @@ def bus_arguments(config: BusConfig, receive_ids: Iterable[int],
     if config.interface == "socketcand":
         arguments["host"] = config.host
         arguments["port"] = config.port
+        arguments["tcp_tune"] = True  # TCP_NODELAY: no Nagle delay of small frames
     elif config.interface == "virtual":
         arguments["preserve_timestamps"] = preserve_timestamps
     elif config.interface != "socketcan":  # socketcan takes its bit rate from `ip link`
@@ -51,10 +53,19 @@ def open_bus(config: BusConfig, receive_ids: Iterable[int],
              preserve_timestamps: bool = False) -> can.BusABC:
     """Open the configured bus with receive filters for ``receive_ids``.
 
+    ``preserve_timestamps``: a sent frame keeps its own timestamp (virtual bus; socketcand
+    through ``tools.loopback_hub`` via its ``sendtime`` extension), as the bench and replay
+    need for simulated time.
+
     ``ignore_config=True``: a stray ``can.conf`` or ``CAN_*`` environment cannot change it.
     """
     arguments = bus_arguments(config, receive_ids, preserve_timestamps)
     try:
+        if config.interface == "socketcand" and preserve_timestamps:
+            # the loopback hub's timestamp extension (simulated time across processes)
+            return TimestampedSocketcandBus(channel=config.channel, host=config.host,
+                                            port=config.port, tcp_tune=True,
+                                            can_filters=arguments["can_filters"])
         return can.Bus(**arguments)
     except (can.CanError, OSError, ValueError, TimeoutError, ImportError) as error:
         raise BusError(f"cannot open {config.interface} bus {config.channel!r}: {error}") \
