@@ -31,7 +31,7 @@ def _client(hub: LoopbackHub, channel: str = "vcan0") -> can.BusABC:
 
 
 def _receive_all(bus: can.BusABC, count: int) -> list[can.Message]:
-    received = []
+    received: list[can.Message] = []
     for _ in range(count):
         message = bus.recv(timeout=5.0)
         assert message is not None, f"only {len(received)} of {count} frames arrived"

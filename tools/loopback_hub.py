@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import logging
+import signal
 import socket
 import threading
 import time
@@ -227,9 +228,11 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as error:
         parser.exit(2, f"cannot listen on {arguments.host}:{arguments.port}: {error}\n")
     print(f"loopback hub on {arguments.host}:{hub.port}", flush=True)
+    stopping = threading.Event()
+    signal.signal(signal.SIGTERM, lambda _signal, _frame: stopping.set())
     try:
-        while True:
-            time.sleep(3600)
+        while not stopping.wait(1.0):
+            pass
     except KeyboardInterrupt:
         pass
     finally:
