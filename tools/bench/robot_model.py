@@ -49,6 +49,9 @@ class RobotModel:
         self._half_length = 0.5 * vehicle.body_length
         self._half_width = 0.5 * vehicle.body_width
         self._half_diagonal = math.hypot(self._half_length, self._half_width)
+        # contacts() and clearance() of one state share one computation.
+        self._footprint_key: tuple[int, float, float, float] | None = None
+        self._footprint: tuple[np.ndarray, np.ndarray] = (np.empty(0, np.intp), np.empty(0))
 
     def command(self, left: float, right: float) -> None:
         """Set the commanded wheel rim speeds (m/s); they hold until the next command."""
@@ -115,18 +118,23 @@ class RobotModel:
         dy = y - state.y
         return cos_h * dx + sin_h * dy, -sin_h * dx + cos_h * dy
 
-    def _stem_gaps(self, field: Field, reach: float) -> tuple[np.ndarray, np.ndarray]:
-        """Nearby stem indices and their surface distance to the body (≤ 0: touching)."""
+    def _stem_gaps(self, field: Field) -> tuple[np.ndarray, np.ndarray]:
+        """Stems within reach and their surface distance to the body (≤ 0: touching)."""
         state = self.state
-        nearby = field.near(state.x, state.y, self._half_diagonal + reach)
+        key = (id(field), state.x, state.y, state.heading)  # the pose, even if set by hand
+        if key == self._footprint_key:
+            return self._footprint
+        nearby = field.near(state.x, state.y, self._half_diagonal + CLEARANCE_SEARCH_M)
         along, across = self.to_robot_frame(field.stem_x[nearby], field.stem_y[nearby])
         outside_x = np.maximum(np.abs(along) - self._half_length, 0.0)
         outside_y = np.maximum(np.abs(across) - self._half_width, 0.0)
-        return nearby, np.hypot(outside_x, outside_y) - field.stem_radius
+        self._footprint = nearby, np.hypot(outside_x, outside_y) - field.stem_radius
+        self._footprint_key = key
+        return self._footprint
 
     def contacts(self, field: Field) -> set[int]:
         """Indices of the stems the body touches now (stem radius counted)."""
-        nearby, gaps = self._stem_gaps(field, field.stem_radius)
+        nearby, gaps = self._stem_gaps(field)
         return {int(index) for index in nearby[gaps <= 0.0]}
 
     def clearance(self, field: Field) -> float:
@@ -135,5 +143,5 @@ class RobotModel:
         Negative when a stem overlaps the body; ``math.inf`` when no stem lies within
         ``CLEARANCE_SEARCH_M`` of the body.
         """
-        _, gaps = self._stem_gaps(field, CLEARANCE_SEARCH_M)
+        _, gaps = self._stem_gaps(field)
         return float(gaps.min()) if gaps.size else math.inf
