@@ -6,7 +6,10 @@ from __future__ import annotations
 import itertools
 import struct
 import tracemalloc
+from dataclasses import replace
+from pathlib import Path
 
+import pytest
 from navigation_test_support import (
     PERIOD,
     VEHICLE,
@@ -15,7 +18,7 @@ from navigation_test_support import (
     scripted_run,
 )
 
-from firmware.config_schema import GateConfig, NavigationConfig
+from firmware.config_schema import FuzzyConfig, GateConfig, NavigationConfig
 from firmware.nav_state import Motion, NavState
 from firmware.navigation_inputs import NavigationInputs
 from firmware.safety_gate import SafetyGate
@@ -179,3 +182,24 @@ def test_rotation_and_linear_never_follow_each_other_directly() -> None:
                for state in machine_states]
     for previous, current in itertools.pairwise(motions):
         assert previous == current or Motion.STOP in (previous, current)
+
+
+def test_serpentine_with_the_real_fuzzy_controller(tmp_path: Path) -> None:
+    """The injected steering is the compiled fuzzy table in the runtime: same progression."""
+    pytest.importorskip("skfuzzy")
+    from firmware.fuzzy_controller import load_fuzzy_controller
+
+    controller = load_fuzzy_controller(replace(FuzzyConfig(), cache_dir=str(tmp_path)))
+    machine = NavigationStateMachine(NavigationConfig(corridors=3), VEHICLE, controller)
+    gate = SafetyGate(VEHICLE, GateConfig(), PERIOD)
+    run = ScriptedRun(ScriptedRows(), KinematicRobot(), machine.step,
+                      lambda output: gate.apply(output.left, output.right, output.motion, True,
+                                                1.0))
+    run.run(20_000, until=ended)
+    assert run.trace[-1].state == NavState.END and run.trace[-1].fault == 0
+    assert pass_corridors(run) == [(NavState.FORWARD, 0), (NavState.BACKWARD, 1),
+                                   (NavState.FORWARD, 2)]
+    # Centred in each corridor (rows 3 m apart) within a few centimetres mid-pass.
+    middle = [row.y for row in run.trace if row.state in (NavState.FORWARD, NavState.BACKWARD)
+              and 3.0 < row.x < 6.0]
+    assert all(abs(y - (1.5 + 3.0 * corridor_of(y))) < 0.1 for y in middle)
