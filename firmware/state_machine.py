@@ -14,6 +14,8 @@ through nothing_found, remembers the phase it interrupted and continues it when 
 return: a pass resumes in ``sense`` (never reversed mid-row), a turn resumes the turn phase
 it was in (Begin, Mid with its stored intercept and distance, Merge), so the robot never
 re-enters the corridor it came from. With ``document`` the start rule applies again.
+``resume()`` (the runtime's PAUSE → RESUME, or inputs healthy again after a fault) re-enters
+INITIAL the same way.
 """
 
 from __future__ import annotations
@@ -119,6 +121,31 @@ class NavigationStateMachine:
         self._stored_intercept = 0.0
         self._pass_left = 0.0
         self._pass_right = 0.0
+        self._write_output()
+
+    def resume(self) -> None:
+        """Continue after the runtime stopped stepping (PAUSE/RESUME, inputs healthy again).
+
+        Not a fresh start: like nothing_found the machine re-enters INITIAL, remembers the
+        interrupted phase (``navigation.reentry``), waits for the wheels to be measured
+        stopped and for lines, and restarts its step clock so that the time it was not
+        stepped counts neither as odometry nor towards a stop timeout. A latched fault and
+        END are kept.
+        """
+        if self._fault != NavigationFault.NONE or self._state == NavState.END:
+            return
+        if self._state != NavState.INITIAL:
+            self._remember_interrupted_phase()
+            self._state = NavState.INITIAL
+            self._transitions += 1
+        self._initial_target = NavState.INITIAL
+        self._nothing_found_count = 0
+        self._has_perception = False  # the latest lines are examined at the next step
+        self._entry_pending = True
+        self._wheels_below = False
+        self._stopped = False
+        self._stopped_once = False
+        self._last_now = math.nan
         self._write_output()
 
     def step(self, inputs: NavigationInputs, now: float) -> NavigationOutput:
@@ -308,8 +335,17 @@ class NavigationStateMachine:
         self._enter(stop_state, inputs, now, continues=False)
 
     def _enter_initial_after_loss(self, inputs: NavigationInputs, now: float) -> None:
-        """nothing_found: remember the interrupted phase (re-entry ``resume``)."""
+        """nothing_found: remember the interrupted phase, then wait in INITIAL."""
+        self._remember_interrupted_phase()
+        self._initial_target = NavState.INITIAL
+        self._nothing_found_count = 0
+        self._enter(NavState.INITIAL, inputs, now, continues=False)
+
+    def _remember_interrupted_phase(self) -> None:
+        """Re-entry ``resume``: the phase INITIAL continues when lines return."""
         state = self._state
+        if state == NavState.INITIAL:
+            return  # already waiting: keep what was remembered
         if self._navigation.reentry == "resume":
             if state == NavState.LINEAR_STOP or state == NavState.ANGULAR_STOP:
                 # The next phase had not begun yet: begin it fresh.
@@ -320,9 +356,6 @@ class NavigationStateMachine:
                 self._resume_continues = True
         else:
             self._resume_state = NavState.INITIAL
-        self._initial_target = NavState.INITIAL
-        self._nothing_found_count = 0
-        self._enter(NavState.INITIAL, inputs, now, continues=False)
 
     def _enter(self, state: NavState, inputs: NavigationInputs, now: float,
                continues: bool) -> None:

@@ -164,3 +164,45 @@ def test_fresh_start_after_reentry_uses_document_rule() -> None:
     harness.step()
     harness.settle()
     assert harness.state == NavState.BACKWARD
+
+
+def test_runtime_resume_after_a_pause_continues_the_pass() -> None:
+    harness = Harness(pass_max_distance=5.0, nothing_found_cycles=1)
+    harness.to_forward()
+    harness.wheels(0.8)
+    harness.steps(100, wheel_status=True)  # 0.8 m driven
+    harness.machine.resume()  # the runtime did not step for a while (paused)
+    assert harness.machine.state == NavState.INITIAL
+    harness.lines(first_x=-4.0, last_x=-0.5)  # lines ending behind: must not reverse
+    harness.step(600.0)  # ten minutes later: no odometry jump, no stop timeout
+    assert harness.output.fault == 0
+    assert harness.state == NavState.INITIAL  # the wheels are not measured stopped yet
+    harness.settle()
+    assert harness.state == NavState.FORWARD
+    assert harness.output.fault == 0
+
+
+def test_runtime_resume_in_a_stop_state_does_not_time_out() -> None:
+    harness = Harness()
+    harness.to_forward()
+    harness.end_row_forward()
+    harness.machine.resume()
+    harness.step(30.0)
+    assert harness.output.fault == 0
+    harness.settle()
+    assert harness.state == NavState.LEFT_TURN_BEGIN
+
+
+def test_runtime_resume_keeps_end_and_faults() -> None:
+    harness = Harness(corridors=1)
+    harness.to_forward()
+    harness.end_row_forward()
+    harness.settle()
+    harness.machine.resume()
+    assert harness.machine.state == NavState.END
+    harness = Harness()
+    harness.wheels(0.5)
+    harness.steps(250, wheel_status=True)
+    assert harness.output.fault
+    harness.machine.resume()
+    assert harness.machine.output.fault
