@@ -23,6 +23,7 @@ from tools.bench.scenario_schema import STREAM_LINE_FINDER, SensorConfig
 
 COORDINATE_LIMIT_LOW = -20.48  # DBC range of FirstX/FirstY/LastX/LastY, m
 COORDINATE_LIMIT_HIGH = 20.475
+STEM_GAP = 0.06  # inliers closer than this along the line may be one stem's arc, m
 LOCAL_WINDOW = 12  # half the hypotheses pair a point with one of its next scan neighbours
 
 
@@ -54,6 +55,7 @@ class LineFinder:
         self.min_inliers = sensor.line_min_inliers
         self.max_lines = sensor.line_max_count
         self.min_length = sensor.line_min_length
+        self.min_stems = sensor.line_min_stems
         rng = np.random.default_rng([seed, STREAM_LINE_FINDER])
         self._draws = rng.random((2, sensor.line_hypotheses))
         self._local = np.arange(sensor.line_hypotheses) % 2 == 0
@@ -130,7 +132,8 @@ class LineFinder:
                 remaining: np.ndarray) -> tuple[LineSegment | None, np.ndarray, bool]:
         """Total-least-squares refit, twice re-gathering inliers among unused points.
 
-        Returns the segment (None when refused), its inliers, and whether they are clutter.
+        Returns the segment (None when refused), its inliers, and whether they are clutter
+        (too short, or too few separate stems, to be a row: their points are dropped).
         """
         along, across = self._along, self._across
         centre_x = centre_y = 0.0
@@ -158,6 +161,11 @@ class LineFinder:
         shift = centre_x * along_x + centre_y * along_y
         low, high = float(position.min()) - shift, float(position.max()) - shift
         if high - low < self.min_length:
+            return None, members, True
+        # One near stem returns dozens of points; a row needs several separate stems.
+        ordered = np.sort(position)
+        stems = 1 + int(np.count_nonzero(np.diff(ordered) > STEM_GAP))
+        if stems < self.min_stems:
             return None, members, True
         ends = [(centre_x + along_x * low, centre_y + along_y * low),
                 (centre_x + along_x * high, centre_y + along_y * high)]

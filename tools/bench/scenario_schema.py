@@ -65,6 +65,9 @@ class SensorConfig:
     line_min_length: float = setting(
         0.4, "line finder: shortest reported segment, m (one stem's arc is no row)",
         low=0.0, high=100.0)
+    line_min_stems: int = setting(
+        3, "line finder: fewest separate stems (inlier clusters 6 cm apart) of a line",
+        low=1, high=1000)
     line_max_count: int = setting(8, "line finder: most lines extracted per cycle",
                                   low=1, high=64)
     line_hypotheses: int = setting(192, "line finder: RANSAC hypotheses per cycle",
