@@ -16,8 +16,12 @@ import can
 _HEX = [f"{value:02X}" for value in range(256)]
 
 
-def format_frame(message: can.Message, channel: str) -> str:
-    """One candump -l line for ``message`` (six decimals: microsecond timestamps)."""
+def format_frame(message: can.Message, channel: str, time_offset: float = 0.0) -> str:
+    """One candump -l line for ``message`` (six decimals: microsecond timestamps).
+
+    ``time_offset`` is added to the frame's timestamp: the service stamps frames on the
+    monotonic clock and logs them on the wall clock, as candump does.
+    """
     if message.is_extended_id:
         identifier = f"{message.arbitration_id:08X}"
     else:
@@ -31,7 +35,7 @@ def format_frame(message: can.Message, channel: str) -> str:
             body = f"#{flags:X}{data}"
         else:
             body = data
-    return f"({message.timestamp:.6f}) {channel} {identifier}#{body}\n"
+    return f"({message.timestamp + time_offset:.6f}) {channel} {identifier}#{body}\n"
 
 
 class CandumpWriter:
@@ -42,8 +46,9 @@ class CandumpWriter:
     """
 
     def __init__(self, path: str | Path, channel: str = "can0", max_bytes: int = 0,
-                 backups: int = 5) -> None:
+                 backups: int = 5, time_offset: float = 0.0) -> None:
         self.path = Path(path)
+        self.time_offset = time_offset
         self.channel = channel
         self.max_bytes = max_bytes
         self.backups = backups
@@ -54,7 +59,7 @@ class CandumpWriter:
         self._size = 0
 
     def write(self, message: can.Message) -> None:
-        line = format_frame(message, self.channel)
+        line = format_frame(message, self.channel, self.time_offset)
         if self.max_bytes and self._size + len(line) > self.max_bytes:
             self._rotate()
         self._file.write(line)

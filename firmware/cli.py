@@ -35,8 +35,9 @@ def _config_command(arguments: argparse.Namespace) -> int:
 
 def _check_config_command(arguments: argparse.Namespace) -> int:
     from firmware.config_loader import config_hash, load_config
+    from firmware.config_schema import RuntimeConfig
 
-    config = load_config(arguments.file)
+    config: RuntimeConfig = load_config(arguments.file)
     print(f"{arguments.file}: valid (configuration hash {config_hash(config)})")
     return EXIT_OK
 
@@ -64,7 +65,7 @@ def _fuzzy_surface_command(arguments: argparse.Namespace) -> int:
     from firmware.config_schema import RuntimeConfig
     from firmware.fuzzy_surface import plot_fuzzy_surface
 
-    config = load_config(arguments.config) if arguments.config else RuntimeConfig()
+    config: RuntimeConfig = load_config(arguments.config) if arguments.config else RuntimeConfig()
     plot_fuzzy_surface(config.fuzzy, arguments.out)
     print(f"fuzzy surfaces written to {arguments.out}")
     return EXIT_OK

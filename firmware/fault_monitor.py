@@ -53,12 +53,10 @@ class FaultInputs:
     perception_age: float = float("inf")
     new_perception_cycle: bool = False
     sensor_state: int = 3
-    latency_ms: int = 0
+    latency_ms: float = 0.0
     motor_status_age: float = float("inf")
     motor_fault: bool = False
     operator_age: float = float("inf")
-    stop_timeout: bool = False
-    navigation_give_up: bool = False
     loop_lagging: bool = False
     rejected_frames_total: int = 0
     bus_errors_total: int = 0
@@ -130,10 +128,6 @@ class FaultMonitor:
             faults |= Fault.MOTOR_TIMEOUT
         if inputs.motor_fault:
             faults |= Fault.MOTOR_FAULT
-        if inputs.stop_timeout:
-            faults |= Fault.STOP_TIMEOUT
-        if inputs.navigation_give_up:
-            faults |= Fault.NAVIGATION_GIVE_UP
         self._lag_cycles = self._lag_cycles + 1 if inputs.loop_lagging else 0
         if self._lag_cycles >= self._lag_fault_cycles:
             faults |= Fault.LOOP_OVERRUN
@@ -149,6 +143,11 @@ class FaultMonitor:
         self.cleared = previous & ~faults
         self.restart_core = bool(self.cleared & RESTARTING_FAULTS) and not (faults & RESTARTING_FAULTS)
         return faults
+
+    def latch(self, fault: Fault) -> None:
+        """A latched fault found after ``update`` in the same cycle (the state machine's)."""
+        self.raised |= fault & ~self.active
+        self.active |= fault
 
     def reset(self) -> None:
         """Operator RESET: clear latched faults (live conditions come back next update)."""

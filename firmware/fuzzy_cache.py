@@ -70,6 +70,7 @@ def read_cached_table(path: Path, key: str) -> FuzzyTable | None:
                 orientation_axis=np.array(archive["orientation_axis"], dtype=np.float64),
                 left=np.array(archive["left"], dtype=np.float64),
                 right=np.array(archive["right"], dtype=np.float64),
+                main_diagonal=np.array(archive["main_diagonal"]),
                 design_key=stored_key)
         if stored_key != key:
             raise ValueError(f"design key {stored_key[:12]} does not match {key[:12]}")
@@ -90,7 +91,8 @@ def write_cached_table(path: Path, table: FuzzyTable) -> bool:
         with os.fdopen(handle, "wb") as stream:
             np.savez(stream, position_axis=table.position_axis,
                      orientation_axis=table.orientation_axis, left=table.left,
-                     right=table.right, design_key=np.array(table.design_key))
+                     right=table.right, main_diagonal=table.main_diagonal,
+                     design_key=np.array(table.design_key))
             stream.flush()
             os.fsync(stream.fileno())
         os.replace(temporary, path)

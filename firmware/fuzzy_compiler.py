@@ -46,52 +46,77 @@ def load_or_compile_table(config: FuzzyConfig) -> tuple[FuzzyTable, str]:
 
 def compile_table(config: FuzzyConfig) -> FuzzyTable:
     """Evaluate the design on a ``grid_points`` x ``grid_points`` grid (needs scikit-fuzzy)."""
-    import skfuzzy
-
-    from firmware.fuzzy_design import (
-        LEFT,
-        ORIENTATION,
-        POSITION,
-        RIGHT,
-        build_control_system,
-        variables,
-    )
+    from firmware.fuzzy_design import build_control_system, variables
 
     found = variables(build_control_system(config))
-    position, orientation = found[POSITION], found[ORIENTATION]
     position_axis = np.linspace(config.position_peaks[0], config.position_peaks[-1],
                                 config.grid_points)
     orientation_axis = np.linspace(config.orientation_peaks[0], config.orientation_peaks[-1],
                                    config.grid_points)
+    positions, orientations = np.meshgrid(position_axis, orientation_axis)
+    left, right = evaluate_design(config, found, positions.reshape(-1), orientations.reshape(-1))
+    shape = positions.shape
+    left, right = left.reshape(shape), right.reshape(shape)
+    # Cell centres pick the diagonal each cell is split along: the activations min(mu_o, mu_p)
+    # bend along the diagonals of every peak cell, and a split along the bend interpolates
+    # it exactly where bilinear interpolation rounds it off (0.013 vs 0.005 max error).
+    centre_positions, centre_orientations = np.meshgrid(
+        0.5 * (position_axis[:-1] + position_axis[1:]),
+        0.5 * (orientation_axis[:-1] + orientation_axis[1:]))
+    centre_left, centre_right = evaluate_design(config, found, centre_positions.reshape(-1),
+                                                centre_orientations.reshape(-1))
+    centre_shape = centre_positions.shape
+    main_diagonal = _main_diagonal_is_better(
+        (left, right), (centre_left.reshape(centre_shape), centre_right.reshape(centre_shape)))
+    return FuzzyTable(position_axis=position_axis, orientation_axis=orientation_axis,
+                      left=left, right=right, main_diagonal=main_diagonal,
+                      design_key=design_key(config))
+
+
+def evaluate_design(config: FuzzyConfig, found: dict[str, Any], positions: np.ndarray,
+                    orientations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(left, right) of the design at many points at once (flat arrays of equal size)."""
+    import skfuzzy
+
+    from firmware.fuzzy_design import LEFT, ORIENTATION, POSITION, RIGHT
+
+    position, orientation = found[POSITION], found[ORIENTATION]
     position_memberships = {
-        name: skfuzzy.interp_membership(position.universe, position[name].mf, position_axis)
+        name: skfuzzy.interp_membership(position.universe, position[name].mf, positions)
         for name in config.position_terms}
     orientation_memberships = {
         name: skfuzzy.interp_membership(orientation.universe, orientation[name].mf,
-                                        orientation_axis)
+                                        orientations)
         for name in config.orientation_terms}
-
     # Cut of every output term = max over the rules that conclude it of min(antecedents).
     cuts: dict[str, dict[str, np.ndarray]] = {LEFT: {}, RIGHT: {}}
     for row, orientation_term in zip(config.rules, config.orientation_terms, strict=True):
         for pair, position_term in zip(row, config.position_terms, strict=True):
-            firing = np.fmin(orientation_memberships[orientation_term][:, None],
-                             position_memberships[position_term][None, :])
+            firing = np.fmin(orientation_memberships[orientation_term],
+                             position_memberships[position_term])
             for side, term in zip((LEFT, RIGHT), pair, strict=True):
                 previous = cuts[side].get(term)
                 cuts[side][term] = firing if previous is None else np.fmax(firing, previous)
-
-    outputs = {}
+    outputs = []
     for side in (LEFT, RIGHT):
         wheel = found[side]
         names = [name for name in config.output_terms if name in cuts[side]]
-        shape = cuts[side][names[0]].shape
-        flat_cuts = [cuts[side][name].reshape(-1) for name in names]
-        flat_outputs = defuzzify(wheel.universe, [wheel[name].mf for name in names],
-                                 flat_cuts, config.implication)
-        outputs[side] = flat_outputs.reshape(shape)
-    return FuzzyTable(position_axis=position_axis, orientation_axis=orientation_axis,
-                      left=outputs[LEFT], right=outputs[RIGHT], design_key=design_key(config))
+        outputs.append(defuzzify(wheel.universe, [wheel[name].mf for name in names],
+                                 [cuts[side][name] for name in names], config.implication))
+    return outputs[0], outputs[1]
+
+
+def _main_diagonal_is_better(corners: tuple[np.ndarray, np.ndarray],
+                             centres: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """Per cell: True when splitting along (i, j)-(i+1, j+1) matches the centre better."""
+    main_error = np.zeros(centres[0].shape)
+    anti_error = np.zeros(centres[0].shape)
+    for values, centre in zip(corners, centres, strict=True):
+        main = 0.5 * (values[:-1, :-1] + values[1:, 1:])
+        anti = 0.5 * (values[:-1, 1:] + values[1:, :-1])
+        main_error = np.maximum(main_error, np.abs(main - centre))
+        anti_error = np.maximum(anti_error, np.abs(anti - centre))
+    return np.asarray(main_error <= anti_error)
 
 
 def defuzzify(universe: np.ndarray, term_functions: Sequence[np.ndarray],

@@ -1,4 +1,8 @@
-"""The runtime fuzzy steering controller: bilinear interpolation in the compiled table.
+"""The runtime fuzzy steering controller: piecewise-linear interpolation in the table.
+
+Each cell is split into two triangles along the diagonal the compiler chose (the one the
+design's surface bends along), and the output is linear on each triangle: continuous,
+exact at the nodes, and it follows the bends of min(mu_orientation, mu_position).
 
 Pure Python on precomputed lists and floats: no numpy call and no scikit-fuzzy per
 evaluation, nothing kept between calls. Inputs are clamped to the table (the outer terms are
@@ -18,9 +22,9 @@ LOGGER = logging.getLogger(__name__)
 class FuzzyController:
     """``controller(position, orientation) -> (left, right)`` wheel fractions in [-1, 1]."""
 
-    __slots__ = ("_left", "_orientation_high", "_orientation_low", "_orientation_scale",
-                 "_orientation_top", "_position_high", "_position_low", "_position_scale",
-                 "_position_top", "_right", "_row", "design_key")
+    __slots__ = ("_cells", "_left", "_main_diagonal", "_orientation_high", "_orientation_low",
+                 "_orientation_scale", "_orientation_top", "_position_high", "_position_low",
+                 "_position_scale", "_position_top", "_right", "_row", "design_key")
 
     def __init__(self, table: FuzzyTable) -> None:
         table.check()
@@ -38,6 +42,9 @@ class FuzzyController:
         self._row = positions.size
         self._left: list[float] = [float(value) for value in table.left.reshape(-1)]
         self._right: list[float] = [float(value) for value in table.right.reshape(-1)]
+        self._cells = positions.size - 1
+        self._main_diagonal: list[bool] = [bool(flag) for flag in
+                                           table.main_diagonal.reshape(-1)]
         self.design_key = table.design_key
 
     def evaluate_into(self, position: float, orientation: float, out: list[float]) -> None:
@@ -67,14 +74,28 @@ class FuzzyController:
         up = row_float - row
         corner = row * self._row + column
         above = corner + self._row
+        # Barycentric weights of the triangle (across, up) falls into, as corner offsets.
+        if self._main_diagonal[row * self._cells + column]:
+            if across >= up:  # below the diagonal: corner, corner + 1, above + 1
+                first, second, third = corner, corner + 1, above + 1
+                weight_second, weight_third = across - up, up
+            else:  # corner, above, above + 1
+                first, second, third = corner, above, above + 1
+                weight_second, weight_third = up - across, across
+        elif across + up <= 1.0:  # corner, corner + 1, above
+            first, second, third = corner, corner + 1, above
+            weight_second, weight_third = across, up
+        else:  # above + 1, above, corner + 1
+            first, second, third = above + 1, above, corner + 1
+            weight_second, weight_third = 1.0 - across, 1.0 - up
         values = self._left
-        bottom = values[corner] + (values[corner + 1] - values[corner]) * across
-        top = values[above] + (values[above + 1] - values[above]) * across
-        left = bottom + (top - bottom) * up
+        base = values[first]
+        left = (base + (values[second] - base) * weight_second
+                + (values[third] - base) * weight_third)
         values = self._right
-        bottom = values[corner] + (values[corner + 1] - values[corner]) * across
-        top = values[above] + (values[above + 1] - values[above]) * across
-        return left, bottom + (top - bottom) * up
+        base = values[first]
+        return left, (base + (values[second] - base) * weight_second
+                      + (values[third] - base) * weight_third)
 
 
 def load_fuzzy_controller(config: FuzzyConfig) -> FuzzyController:

@@ -60,7 +60,7 @@ class SensorConfig:
     line_inlier_threshold: float = setting(
         0.06, "line finder: largest point-to-line distance of an inlier, m (cover range "
               "noise, stem radius and plant jitter)", low=0.001, high=1.0)
-    line_min_inliers: int = setting(8, "line finder: fewest inliers of a reported line",
+    line_min_inliers: int = setting(4, "line finder: fewest inliers of a reported line",
                                     low=2, high=10_000)
     line_min_length: float = setting(
         0.4, "line finder: shortest reported segment, m (one stem's arc is no row)",

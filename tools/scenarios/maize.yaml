@@ -1,0 +1,34 @@
+# Field Robot Event-like maize: 12 rows 0.75 m apart, 10 m long, plants every 0.15 m with
+# ±2 cm jitter and gaps of up to 10 plants, and a small robot with its own parameters:
+# single-line distance of half the row spacing, an intercept-switch bound scaled to the
+# spacing and a gentler turn speed.
+vehicle:
+  body_length: 0.6
+  body_width: 0.4
+  track_width: 0.34
+  wheel_radius: 0.08
+  max_wheel_speed: 0.6
+navigation:
+  single_line_distance: 0.375
+  intercept_switch_min: 0.125
+  end_of_row_margin: 0.3
+  turn_speed: 0.2
+gate:
+  max_acceleration: 1.0
+field:
+  rows: 12
+  spacing: 0.75
+  length: 10.0
+  plant_spacing: 0.15
+  plant_jitter: 0.02
+  gap_probability: 0.01
+  max_gap_plants: 10
+  stem_radius: 0.01
+  seed: 3
+sensor:
+  range: 2.0
+  noise: 0.01
+  rate_hz: 40
+plant:
+  start_x: -0.3
+  start_y: 0.375
