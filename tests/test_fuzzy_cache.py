@@ -79,7 +79,7 @@ def test_damaged_cache_is_rebuilt(tmp_path: Path, damage: str,
     else:
         np.savez(path.with_suffix(""), position_axis=table.position_axis,
                  orientation_axis=table.orientation_axis, left=table.left, right=table.right,
-                 design_key=np.array("0" * 64))
+                 main_diagonal=table.main_diagonal, design_key=np.array("0" * 64))
     with caplog.at_level(logging.WARNING):
         rebuilt, source = load_or_compile_table(config)
     assert source == "compiled"

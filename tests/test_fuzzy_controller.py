@@ -29,15 +29,28 @@ def test_grid_nodes_are_reproduced_exactly() -> None:
         assert right == pytest.approx(table.right[row, column], abs=1e-12)
 
 
-def test_bilinear_between_nodes() -> None:
+def test_linear_between_nodes() -> None:
     # Rows are orientation, columns position: value = (10 * row + column) / 100.
     axis = np.linspace(0.0, 1.0, 3)
     left = np.array([[0.0, 0.01, 0.02], [0.10, 0.11, 0.12], [0.20, 0.21, 0.22]])
-    controller = FuzzyController(FuzzyTable(axis, axis, left, -left, "test"))
+    diagonals = np.array([[True, False], [False, True]])
+    controller = FuzzyController(FuzzyTable(axis, axis, left, -left, diagonals, "test"))
     assert controller(0.1, 0.4)[0] == pytest.approx(0.082)
     assert controller(0.1, 0.4)[1] == pytest.approx(-0.082)
     assert controller(0.75, 0.25)[0] == pytest.approx(0.065)
     assert controller(1.0, 1.0)[0] == pytest.approx(0.22)
+
+
+@pytest.mark.parametrize("main", [True, False])
+def test_cells_split_along_the_chosen_diagonal(main: bool) -> None:
+    # A ridge |u - v| (main) or |u + v - 1| (anti) is reproduced exactly by the matching split.
+    axis = np.array([0.0, 1.0])
+    values = np.array([[0.0, 1.0], [1.0, 0.0]]) if main else np.array([[1.0, 0.0], [0.0, 1.0]])
+    controller = FuzzyController(FuzzyTable(axis, axis, values, values,
+                                            np.array([[main]]), "test"))
+    for across, up in [(0.2, 0.7), (0.6, 0.1), (0.5, 0.5), (0.9, 0.95)]:
+        expected = abs(across - up) if main else abs(across + up - 1.0)
+        assert controller(across, up)[0] == pytest.approx(expected)
 
 
 def test_inputs_are_clamped_to_the_table(controller: FuzzyController) -> None:
@@ -85,7 +98,12 @@ def test_no_retained_allocations(controller: FuzzyController) -> None:
 
 def test_table_is_checked() -> None:
     axis = np.linspace(0.0, 1.0, 3)
+    cells = np.ones((2, 2), dtype=bool)
     with pytest.raises(ValueError, match="shape"):
-        FuzzyController(FuzzyTable(axis, axis, np.zeros((2, 3)), np.zeros((3, 3)), "x"))
+        FuzzyController(FuzzyTable(axis, axis, np.zeros((2, 3)), np.zeros((3, 3)), cells, "x"))
     with pytest.raises(ValueError, match="within"):
-        FuzzyController(FuzzyTable(axis, axis, np.full((3, 3), np.nan), np.zeros((3, 3)), "x"))
+        FuzzyController(FuzzyTable(axis, axis, np.full((3, 3), np.nan), np.zeros((3, 3)), cells,
+                                   "x"))
+    with pytest.raises(ValueError, match="main_diagonal"):
+        FuzzyController(FuzzyTable(axis, axis, np.zeros((3, 3)), np.zeros((3, 3)),
+                                   np.zeros((3, 3), dtype=bool), "x"))
