@@ -28,6 +28,21 @@ from firmware.fuzzy_controller import FuzzyController
 
 REFERENCE_POINTS = [(0.0, 0.0), (-0.5, 0.0), (0.0, math.pi / 12), (0.0, math.pi / 6)]
 COMMAND = "python -m tools.benchmarks.fuzzy_speed --write docs/perf/fuzzy.md"
+NOTES = """## Notes
+
+- The table nodes equal `compute()` to about 1e-14 (tests/test_fuzzy_compiler.py): the
+  compiler repeats scikit-fuzzy's steps vectorised (membership functions and
+  `interp_membership` from the built system, fmin / fmax, the upsampled universe with the
+  cut crossings and the same piecewise-linear centroid). scikit-fuzzy 0.5's own array mode
+  cannot be used: it defuzzifies node by node in Python, and crashes (`TypeError` in
+  `find_memberships_nd`) on an output term no rule uses, such as `st` in the SPEC table.
+- Between nodes each cell is split into two triangles along the diagonal that matches the
+  cell centre better: min(mu_orientation, mu_position) bends along both diagonals of every
+  peak cell. With bilinear interpolation the same 201 x 201 grid gave a max error of 0.013
+  (near the centre, where the slope changes most); with the split it is the figure above.
+- Time per `compute()` depends on the machine load (13-28 ms measured here); the ratio
+  stayed above 20,000 x in every run.
+"""
 
 
 def random_inputs(config: FuzzyConfig, count: int, seed: int) -> np.ndarray:
@@ -166,6 +181,7 @@ def run(accuracy_points: int, speed_points: int, workers: int) -> str:
         "fully, so clipping and scaling give the same triangle and the same centroid; the "
         "two differ between term peaks where several rules fire at partial strength.",
         "",
+        NOTES,
     ]
     return "\n".join(lines)
 
