@@ -7,6 +7,7 @@ Subcommands import their modules lazily so that `rowpilot run` loads only what i
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from collections.abc import Callable, Sequence
 
@@ -74,6 +75,8 @@ def _fuzzy_surface_command(arguments: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="rowpilot", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"rowpilot {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true",
+                        help="log the runtime's events (bench, replay; `run` always logs)")
     commands = parser.add_subparsers(dest="command", required=True)
 
     run = commands.add_parser("run", help="run the firmware on a CAN bus (the service)")
@@ -132,14 +135,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     arguments = build_parser().parse_args(argv)
+    if arguments.command != "run":
+        # Offline commands print their own report; the runtime's log is opt-in there.
+        logging.basicConfig(level=logging.INFO if arguments.verbose else logging.ERROR,
+                            format="%(levelname)s %(name)s: %(message)s")
     handler: Callable[[argparse.Namespace], int] = arguments.handler
     try:
         return handler(arguments)
     except RowpilotError as error:
-        from firmware.errors import ConfigError
+        from firmware.errors import ConfigError, LogFormatError
 
         print(f"rowpilot {arguments.command}: {error}", file=sys.stderr)
-        return EXIT_USAGE if isinstance(error, ConfigError) else EXIT_FAILED
+        return EXIT_USAGE if isinstance(error, (ConfigError, LogFormatError)) else EXIT_FAILED
     except KeyboardInterrupt:
         return EXIT_OK
 
