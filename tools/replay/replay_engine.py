@@ -67,7 +67,6 @@ class ReplayEngine:
 
     def run(self, frames: Iterable[can.Message]) -> ReplayResult:
         result = self.result
-        runtime = self.runtime
         rate = self.config.loop.rate_hz
         input_ids = self._input_ids
         start_us: int | None = None
