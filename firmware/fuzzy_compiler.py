@@ -59,7 +59,7 @@ def compile_table(config: FuzzyConfig) -> FuzzyTable:
     left, right = left.reshape(shape), right.reshape(shape)
     # Cell centres pick the diagonal each cell is split along: the activations min(mu_o, mu_p)
     # bend along the diagonals of every peak cell, and a split along the bend interpolates
-    # it exactly where bilinear interpolation rounds it off (0.013 vs 0.005 max error).
+    # it exactly where bilinear interpolation rounds it off (max error 0.013 vs 0.003).
     centre_positions, centre_orientations = np.meshgrid(
         0.5 * (position_axis[:-1] + position_axis[1:]),
         0.5 * (orientation_axis[:-1] + orientation_axis[1:]))

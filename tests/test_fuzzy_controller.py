@@ -1,4 +1,4 @@
-"""Runtime controller: bilinear interpolation, clamping, NaN, no retained allocations."""
+"""Runtime controller: interpolation on the split cells, clamping, NaN, no retained allocations."""
 
 from __future__ import annotations
 
