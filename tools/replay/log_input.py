@@ -92,8 +92,9 @@ class LogSource:
         statistics = self.statistics
         try:
             reader = can.LogReader(self.path)
-        except (ValueError, OSError) as error:
-            raise LogFormatError(f"{self.path}: cannot open: {error}") from error
+        except Exception as error:  # readers parse headers on open and raise what they hit
+            raise LogFormatError(f"{self.path}: cannot open as {self.format}: "
+                                 f"{type(error).__name__}: {error}") from error
         try:
             with reader:
                 for message in reader:

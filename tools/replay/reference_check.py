@@ -32,6 +32,9 @@ def read_reference(path: str | Path) -> list[OutputFrame]:
             if message.arbitration_id in OUTPUT_IDS and not message.is_extended_id]
 
 
+E2E_SIGNALS = ("Crc", "Counter")
+
+
 @dataclass(slots=True, frozen=True)
 class Divergence:
     index: int
@@ -61,9 +64,11 @@ def first_divergence(expected: Sequence[OutputFrame], got: Sequence[OutputFrame]
             return Divergence(index, time, "frame", "id", _name(database, want.frame_id),
                               _name(database, have.frame_id))
         message = database.get_message_by_frame_id(want.frame_id)
-        wanted = message.decode(want.data, decode_choices=False)
-        had = message.decode(have.data, decode_choices=False)
-        for signal in message.signals:
+        wanted = dict(message.decode(want.data, decode_choices=False))  # type: ignore[arg-type]
+        had = dict(message.decode(have.data, decode_choices=False))  # type: ignore[arg-type]
+        # Payload signals first: a changed speed also changes the Crc, and the speed is the news.
+        signals = sorted(message.signals, key=lambda signal: signal.name in E2E_SIGNALS)
+        for signal in signals:
             if wanted[signal.name] != had[signal.name]:
                 return Divergence(index, time, message.name, signal.name,
                                   str(wanted[signal.name]), str(had[signal.name]))
