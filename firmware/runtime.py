@@ -125,6 +125,7 @@ class Runtime:
         self._motor_sequence = 0
         self._operator_sequence = 0
         self._max_frames = config.loop.max_frames_per_cycle
+        self._operator_id = self.operator.codec.frame_id
         if config.supervisor.autostart:
             self._apply_command(OperatorCommand.START, 0)
 
@@ -150,7 +151,10 @@ class Runtime:
         if handler is None:
             self.frames_ignored += 1
             return
-        handler(message)
+        if handler(message) and message.arbitration_id == self._operator_id:
+            # Applied frame by frame: several commands may wait for one cycle (ESTOP then a
+            # keep-alive), and only the last one would survive in the record.
+            self._take_operator_command()
 
     def drain(self, now: float) -> int:
         """Take at most ``max_frames_per_cycle`` frames from the port; the rest wait."""
@@ -181,10 +185,7 @@ class Runtime:
 
     def step(self, now: float) -> None:
         self.cycles += 1
-        operator = self.operator.command
-        if operator.sequence != self._operator_sequence:
-            self._operator_sequence = operator.sequence
-            self._apply_command(operator.command, operator.row_count)
+        self._take_operator_command()  # frames handed to the drivers without receive()
 
         faults = self._update_faults(now)
         output = self.navigation.output
@@ -212,14 +213,23 @@ class Runtime:
         self._send_outputs(now)
 
     # -- internals ------------------------------------------------------------------------
+    def _take_operator_command(self) -> None:
+        operator = self.operator.command
+        if operator.sequence != self._operator_sequence:
+            self._operator_sequence = operator.sequence
+            self._apply_command(operator.command, operator.row_count)
+
     def _apply_command(self, command: int, row_count: int) -> None:
         before = self.supervisor.state
         action = self.supervisor.command(command, row_count)
         if self.supervisor.state is not before:
             log.info("supervisor %s -> %s (%s)", before.name, self.supervisor.state.name,
                      _command_name(command))
-        if self.supervisor.state is SupervisorState.DISARMED and before in (
-                SupervisorState.FAULT, SupervisorState.ESTOP):
+        if self.supervisor.state is SupervisorState.DISARMED and (
+                before in (SupervisorState.FAULT, SupervisorState.ESTOP)
+                or command == OperatorCommand.RESET):
+            # RESET clears latched faults, also one latched while DISARMED (loop lag at
+            # boot), which would otherwise turn the next START into FAULT at once.
             self.faults.reset()
         if action is CoreAction.START:
             self.gate.reset()
