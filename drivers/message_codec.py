@@ -28,6 +28,11 @@ _OUT_OF_RANGE = RejectReason.OUT_OF_RANGE
 
 # (shift, mask, sign_bit, sign_span, raw_min, raw_max, scale, offset) per signal
 _Layout = tuple[int, int, int, int, int, int, float, float]
+# (index, shift, mask, sign_bit, sign_span, raw_min, raw_max, scale, offset) per signal
+_DecodeLayout = tuple[int, int, int, int, int, int, int, float, float]
+# (index, shift, mask, raw_min, raw_max, scale, offset, round-down limit, round-up limit,
+#  raw value for NaN) per encoded signal: the clamping of ``_raw_of`` without a call
+_EncodeLayout = tuple[int, int, int, int, int, float, float, float, float, int]
 
 
 def _raw_bounds(length: int, signed: bool) -> tuple[int, int]:
@@ -39,7 +44,8 @@ def _raw_bounds(length: int, signed: bool) -> tuple[int, int]:
 class MessageCodec:
     """Decodes, validates and encodes one DBC message (classic CAN, DLC 8, Intel signals)."""
 
-    __slots__ = ("_counter_index", "_crc_index", "_encode_layouts", "_layouts", "clamped",
+    __slots__ = ("_counter_index", "_crc_index", "_decode_layouts", "_encode_layouts",
+                 "_encoders", "_layouts", "clamped",
                  "data_id", "frame_id", "maximums", "minimums", "name", "next_counter",
                  "signal_names")
 
@@ -84,6 +90,12 @@ class MessageCodec:
         self._encode_layouts: tuple[tuple[int, _Layout], ...] = tuple(
             (index, layout) for index, layout in enumerate(layouts)
             if index not in (self._crc_index, self._counter_index))
+        self._decode_layouts: tuple[_DecodeLayout, ...] = tuple(
+            (index, *layout) for index, layout in enumerate(layouts))
+        self._encoders: tuple[_EncodeLayout, ...] = tuple(
+            (index, layout[0], layout[1], layout[4], layout[5], layout[6], layout[7],
+             layout[4] - 0.5, layout[5] + 0.5, min(max(0, layout[4]), layout[5]))
+            for index, layout in self._encode_layouts)
         self.minimums: tuple[float, ...] = tuple(minimums)
         self.maximums: tuple[float, ...] = tuple(maximums)
 
@@ -114,8 +126,8 @@ class MessageCodec:
         if profile2_crc8(data, self.data_id) != data[0]:
             return _BAD_CRC
         word = int.from_bytes(data, "little")
-        for index, (shift, mask, sign_bit, sign_span, raw_min, raw_max, scale,
-                    offset) in enumerate(self._layouts):
+        for (index, shift, mask, sign_bit, sign_span, raw_min, raw_max, scale,
+             offset) in self._decode_layouts:
             raw = (word >> shift) & mask
             if raw & sign_bit:
                 raw -= sign_span
@@ -134,6 +146,7 @@ class MessageCodec:
 
     # --- encoding ----------------------------------------------------------------------
     def _raw_of(self, value: float, layout: _Layout) -> int:
+        """Raw value of one signal (the reference form of the loop in ``encode_into``)."""
         raw_min, raw_max, scale, offset = layout[4], layout[5], layout[6], layout[7]
         if value != value:  # NaN: send the value nearest to zero, counted
             self.clamped += 1
@@ -153,8 +166,31 @@ class MessageCodec:
         ``buffer``; fills Counter (own rolling counter unless given) and Crc. Returns the
         counter used. Values outside the DBC range are clamped (and counted)."""
         word = 0
-        for index, layout in self._encode_layouts:
-            word |= (self._raw_of(float(values[index]), layout) & layout[1]) << layout[0]
+        clamped = 0
+        # ``_raw_of`` inlined: the same comparisons in the same order, without a call.
+        for (index, shift, mask, raw_min, raw_max, scale, offset, low, high,
+             nan_raw) in self._encoders:
+            value = float(values[index])
+            if value != value:  # NaN: send the value nearest to zero, counted
+                clamped += 1
+                raw = nan_raw
+            else:
+                scaled = (value - offset) / scale
+                if scaled <= low:
+                    clamped += 1
+                    raw = raw_min
+                elif scaled >= high:
+                    clamped += 1
+                    raw = raw_max
+                else:
+                    raw = round(scaled)
+                    if raw < raw_min:
+                        raw = raw_min
+                    elif raw > raw_max:
+                        raw = raw_max
+            word |= (raw & mask) << shift
+        if clamped:
+            self.clamped += clamped
         if counter is None:
             counter = self.next_counter
         counter &= 0x0F

@@ -35,14 +35,28 @@ class PerceptionPeer:
         self.left_codec = MessageCodec(database.get_message_by_name(LEFT_LINE_NAME))
         self.right_codec = MessageCodec(database.get_message_by_name(RIGHT_LINE_NAME))
         self.next_counter = 0
+        # Value lists reused for every cycle (each is encoded at once); indices looked up once.
+        status = self.status_codec
+        self._status_values = status.new_values()
+        self._left_valid = status.index("LeftValid")
+        self._right_valid = status.index("RightValid")
+        self._sensor_state = status.index("SensorState")
+        self._line_count = status.index("LineCount")
+        self._latency = status.index("LatencyMs")
+        self._line_values = (self.left_codec.new_values(), self.right_codec.new_values())
+        self._line_indices = tuple(
+            (codec.index("FirstX"), codec.index("FirstY"), codec.index("LastX"),
+             codec.index("LastY")) for codec in (self.left_codec, self.right_codec))
 
-    def _line_values(self, codec: MessageCodec, line: LineModel | None) -> list[float]:
-        values = codec.new_values()
+    def _fill_line(self, side: int, line: LineModel | None) -> list[float]:
+        values = self._line_values[side]
+        values[:] = (0.0,) * len(values)
         if line is not None:
-            values[codec.index("FirstX")] = line.first_x
-            values[codec.index("FirstY")] = line.first_y
-            values[codec.index("LastX")] = line.last_x
-            values[codec.index("LastY")] = line.last_y
+            first_x, first_y, last_x, last_y = self._line_indices[side]
+            values[first_x] = line.first_x
+            values[first_y] = line.first_y
+            values[last_x] = line.last_x
+            values[last_y] = line.last_y
         return values
 
     def cycle_messages(self, left: LineModel | None, right: LineModel | None,
@@ -57,18 +71,18 @@ class PerceptionPeer:
         self.next_counter = (counter + 1) % 16
         left_valid = left is not None and left.valid
         right_valid = right is not None and right.valid
-        status = self.status_codec.values_from({
-            "LeftValid": 1.0 if left_valid else 0.0,
-            "RightValid": 1.0 if right_valid else 0.0,
-            "SensorState": sensor_state,
-            "LineCount": line_count,
-            "LatencyMs": latency_ms,
-        })
-        left_values = self._line_values(self.left_codec, left if left_valid else None)
-        right_values = self._line_values(self.right_codec, right if right_valid else None)
+        status = self._status_values
+        status[:] = (0.0,) * len(status)
+        status[self._left_valid] = 1.0 if left_valid else 0.0
+        status[self._right_valid] = 1.0 if right_valid else 0.0
+        status[self._sensor_state] = float(sensor_state)
+        status[self._line_count] = float(line_count)
+        status[self._latency] = float(latency_ms)
         return (_frame(self.status_codec, status, timestamp, counter),
-                _frame(self.left_codec, left_values, timestamp, counter),
-                _frame(self.right_codec, right_values, timestamp, counter))
+                _frame(self.left_codec, self._fill_line(0, left if left_valid else None),
+                       timestamp, counter),
+                _frame(self.right_codec, self._fill_line(1, right if right_valid else None),
+                       timestamp, counter))
 
 
 class WheelStatusPeer:
@@ -76,12 +90,21 @@ class WheelStatusPeer:
 
     def __init__(self, database: Database) -> None:
         self.codec = MessageCodec(database.get_message_by_name("WHEEL_STATUS"))
+        self._values = self.codec.new_values()  # reused: each frame is encoded at once
+        self._enabled = self.codec.index("Enabled")
+        self._fault = self.codec.index("Fault")
+        self._fault_code = self.codec.index("FaultCode")
+        self._left = self.codec.index("LeftSpeed")
+        self._right = self.codec.index("RightSpeed")
 
     def message(self, left_speed: float, right_speed: float, enabled: bool, fault: bool,
                 fault_code: int, timestamp: float, counter: int | None = None) -> can.Message:
-        values = self.codec.values_from({
-            "Enabled": 1.0 if enabled else 0.0, "Fault": 1.0 if fault else 0.0,
-            "FaultCode": fault_code, "LeftSpeed": left_speed, "RightSpeed": right_speed})
+        values = self._values
+        values[self._enabled] = 1.0 if enabled else 0.0
+        values[self._fault] = 1.0 if fault else 0.0
+        values[self._fault_code] = float(fault_code)
+        values[self._left] = float(left_speed)
+        values[self._right] = float(right_speed)
         return _frame(self.codec, values, timestamp, counter)
 
 
@@ -90,10 +113,15 @@ class OperatorPeer:
 
     def __init__(self, database: Database) -> None:
         self.codec = MessageCodec(database.get_message_by_name("OPERATOR_COMMAND"))
+        self._values = self.codec.new_values()
+        self._command = self.codec.index("Command")
+        self._row_count = self.codec.index("RowCount")
 
     def message(self, command: int, row_count: int, timestamp: float,
                 counter: int | None = None) -> can.Message:
-        values = self.codec.values_from({"Command": command, "RowCount": row_count})
+        values = self._values
+        values[self._command] = float(command)
+        values[self._row_count] = float(row_count)
         return _frame(self.codec, values, timestamp, counter)
 
 
@@ -128,6 +156,9 @@ class WheelCommandDecoder:
         self.state: MessageState = state_for(self.codec)
         self.record = WheelCommandRecord()
         self._scratch = self.codec.new_values()
+        self._enable = self.codec.index("Enable")
+        self._left = self.codec.index("LeftSpeed")
+        self._right = self.codec.index("RightSpeed")
 
     def handle(self, message: can.Message) -> bool:
         if message.arbitration_id != self.codec.frame_id:
@@ -136,9 +167,9 @@ class WheelCommandDecoder:
         if not receive_frame(self.codec, self.state, message, values):
             return False
         record = self.record
-        record.enable = values[self.codec.index("Enable")] != 0.0
-        record.left_speed = values[self.codec.index("LeftSpeed")]
-        record.right_speed = values[self.codec.index("RightSpeed")]
+        record.enable = values[self._enable] != 0.0
+        record.left_speed = values[self._left]
+        record.right_speed = values[self._right]
         record.counter = message.data[1] & 0x0F
         record.receive_time = message.timestamp
         record.sequence += 1
@@ -153,6 +184,9 @@ class ControllerStatusDecoder:
         self.state: MessageState = state_for(self.codec)
         self.record = ControllerStatusRecord()
         self._scratch = self.codec.new_values()
+        index = self.codec.index
+        self._indices = (index("NavState"), index("Supervisor"), index("Sense"),
+                         index("Faults"), index("RowIndex"), index("CycleLoad"))
 
     def handle(self, message: can.Message) -> bool:
         if message.arbitration_id != self.codec.frame_id:
@@ -160,14 +194,14 @@ class ControllerStatusDecoder:
         values = self._scratch
         if not receive_frame(self.codec, self.state, message, values):
             return False
-        index = self.codec.index
+        nav_state, supervisor, sense, faults, row_index, cycle_load = self._indices
         record = self.record
-        record.nav_state = int(values[index("NavState")])
-        record.supervisor = int(values[index("Supervisor")])
-        record.sense = int(values[index("Sense")])
-        record.faults = int(values[index("Faults")])
-        record.row_index = int(values[index("RowIndex")])
-        record.cycle_load_percent = values[index("CycleLoad")]
+        record.nav_state = int(values[nav_state])
+        record.supervisor = int(values[supervisor])
+        record.sense = int(values[sense])
+        record.faults = int(values[faults])
+        record.row_index = int(values[row_index])
+        record.cycle_load_percent = values[cycle_load]
         record.counter = message.data[1] & 0x0F
         record.receive_time = message.timestamp
         record.sequence += 1

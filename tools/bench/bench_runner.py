@@ -20,10 +20,11 @@ from dataclasses import dataclass, field
 import can
 import numpy as np
 
-from drivers.can_bus import BusPort, open_bus
+from drivers.can_bus import BusPort
 from drivers.can_database import load_database
 from drivers.candump_log import CandumpWriter
 from drivers.peer_encoders import ControllerStatusDecoder
+from drivers.virtual_bus import open_copying_virtual_bus
 from firmware.config_schema import BusConfig
 from firmware.nav_state import NavState
 from firmware.runtime import Runtime
@@ -92,11 +93,16 @@ class BenchRun:
         database = load_database()
         channel = f"rowpilot-bench-{next(_channel_numbers)}"
         config = runtime_config(scenario)
-        self.runtime_bus_config = BusConfig(interface="virtual", channel=channel)
-        self.port = BusPort.from_config(self.runtime_bus_config, Runtime.receive_ids(),
-                                        preserve_timestamps=True)
+        bus_config = BusConfig(interface="virtual", channel=channel)
+        self.runtime_bus_config = bus_config
+        receive_ids = Runtime.receive_ids()
+        # python-can's virtual bus, with the per-receiver copy made field by field instead of
+        # by copy.deepcopy (drivers/virtual_bus.py: the same frames, a third of the cost).
+        self.port = BusPort(
+            lambda: open_copying_virtual_bus(bus_config, receive_ids, preserve_timestamps=True),
+            bus_config.reopen_backoff_initial_s, bus_config.reopen_backoff_max_s)
         self.runtime = Runtime(config, self.port)
-        self.peer_bus = open_bus(self.runtime_bus_config, (), preserve_timestamps=True)
+        self.peer_bus = open_copying_virtual_bus(bus_config, (), preserve_timestamps=True)
         self.field = Field.generate(scenario.field)
         self.robot = RobotModel(scenario.vehicle, scenario.plant, seed)
         self.motor = MotorEmulator(database, self.robot)
