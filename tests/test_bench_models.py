@@ -329,9 +329,60 @@ def test_gap_in_a_row_keeps_both_lines() -> None:
     assert result.left.intercept == pytest.approx(1.5, abs=0.05)
     assert result.left.last_x == pytest.approx(2.7 - 0.5, abs=0.05)
     assert result.right.last_x > 4.0
-    # At x = 2 both sides of the gap are in range: one line spans it, as on a real field.
+    # At x = 2 the front LiDAR sees two stems beyond the gap: no row-like run, the line
+    # still ends at the gap (the body's blind zone widens it to 5.4 m here).
     result = finder.find(rig.scan(holed, 2.0, 1.5, 0.0))
-    assert result.left is not None and result.left.last_x > 4.0
+    assert result.left is not None and result.left.last_x < -1.0
+    # At x = 3.5 both sides of the gap hold rows of stems: one line spans it, as on a
+    # real field.
+    result = finder.find(rig.scan(holed, 3.5, 1.5, 0.0))
+    assert result.left is not None
+    assert result.left.first_x < -1.0 and result.left.last_x > 2.7
+    assert result.left.intercept == pytest.approx(1.5, abs=0.05)
+
+
+def _across_rows(line, heading: float) -> bool:
+    """The line runs across the rows (field frame) rather than along them."""
+    return abs(math.remainder(math.atan(line.slope) + heading, math.pi)) > math.radians(20)
+
+
+def test_row_ends_form_no_line() -> None:
+    # In the headland, turning into the next corridor: the first stems of the rows are
+    # collinear, 3 m apart, and a plain RANSAC fits them as a "row" across the rows.
+    sensor = SensorConfig()
+    field = Field.generate(FieldConfig())
+    without_gap_rule = LineFinder(dataclasses.replace(sensor, line_max_gap=100.0), 1)
+    finder = LineFinder(sensor, 1)
+    for x, y, heading in ((11.69, 3.25, math.radians(19)), (-3.0, 6.24, math.radians(-18))):
+        points = LidarRig(sensor, VehicleConfig(), 1).scan(field, x, y, heading)
+        assert any(_across_rows(line, heading) for line in without_gap_rule.find(points).lines)
+        result = finder.find(points)
+        assert not any(_across_rows(line, heading) for line in result.lines)
+
+
+def test_maize_gaps_keep_the_row_line() -> None:
+    # Maize-like: rows 0.75 m apart, plants every 0.15 m, a small robot; row 1 misses ten
+    # plants (a 1.65 m gap). The line spans the gap from the rows of stems on both sides.
+    vehicle = VehicleConfig(body_length=0.6, body_width=0.4, track_width=0.34)
+    sensor = SensorConfig(range=2.0, line_max_gap=0.5)
+    config = FieldConfig(rows=4, spacing=0.75, length=10.0, plant_spacing=0.15,
+                         stem_radius=0.01)
+    field = Field.generate(config)
+    keep = ~((field.row_index == 1) & (field.stem_x > 4.0) & (field.stem_x < 5.6))
+    holed = Field.from_stems(field.stem_x[keep], field.stem_y[keep], 0.01, field.row_index[keep])
+    rig, finder = LidarRig(sensor, vehicle, 1), LineFinder(sensor, 1, vehicle)
+    for x in (3.0, 4.0, 4.8, 5.6, 6.5):
+        result = finder.find(rig.scan(holed, x, 0.375, 0.0))
+        assert result.left is not None and result.right is not None
+        assert result.left.intercept == pytest.approx(0.375, abs=0.03)
+        assert result.right.intercept == pytest.approx(-0.375, abs=0.03)
+        # Never a false end of row: each line reaches beyond the body at both ends.
+        for line in (result.left, result.right):
+            assert line.first_x < -0.6 and line.last_x > 0.6
+    # The row ends 0.75 m apart are no row either.
+    points = rig.scan(field, -0.8, 1.125, math.pi / 2)
+    for line in finder.find(points).lines:
+        assert abs(math.remainder(math.atan(line.slope) + math.pi / 2, math.pi)) < math.radians(5)
 
 
 def test_perception_is_deterministic_for_a_seed() -> None:

@@ -8,6 +8,13 @@ treats x and y alike, so a row seen at any angle (the robot turning up to ±90°
 as faithfully as one straight ahead. Each line is reported as the segment its inliers
 cover: where the stems end within sensor range, the segment ends (row ends, long gaps).
 
+A row is a dense run of stems. Inliers are split into runs wherever two consecutive ones
+(along the line) lie more than ``sensor.line_max_gap`` apart over ground the LiDARs look
+at (the stretch beside the body, which neither LiDAR sees, is no evidence of a gap); a run
+counts only when it is itself row-like (long enough, enough separate stems). The first
+stems of all rows, collinear across the rows one row spacing apart, thus form no line; a
+row with a gap keeps one line made of its runs on both sides.
+
 The random pairs come from a table drawn once from the seeded generator, so the result
 is a pure function of the points (a replayed cycle gives the same lines).
 """
@@ -19,12 +26,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from firmware.config_schema import VehicleConfig
 from tools.bench.scenario_schema import STREAM_LINE_FINDER, SensorConfig
 
 COORDINATE_LIMIT_LOW = -20.48  # DBC range of FirstX/FirstY/LastX/LastY, m
 COORDINATE_LIMIT_HIGH = 20.475
 STEM_GAP = 0.06  # inliers closer than this along the line may be one stem's arc, m
 LOCAL_WINDOW = 12  # half the hypotheses pair a point with one of its next scan neighbours
+GAP_SAMPLES = 24  # points along a wide gap tested for being in a LiDAR's view
+SAME_LINE_SHARE = 0.8  # a hypothesis with this share of its inliers in a refused line is it
+
+# Verdicts of a refit.
+ACCEPTED = 0
+REFUSED = 1  # too few inliers: nothing learnt
+CLUTTER = 2  # one stem's arc or a short blob: its points are dropped
+SPARSE = 3  # no row-like run of stems along the line: refused, its points kept
 
 
 @dataclass(slots=True, frozen=True)
@@ -50,12 +66,21 @@ class LineFinderResult:
 
 
 class LineFinder:
-    def __init__(self, sensor: SensorConfig, seed: int) -> None:
+    def __init__(self, sensor: SensorConfig, seed: int,
+                 vehicle: VehicleConfig | None = None) -> None:
+        """``vehicle`` places the LiDARs (at the body ends, as ``LidarRig`` does)."""
         self.threshold = sensor.line_inlier_threshold
         self.min_inliers = sensor.line_min_inliers
         self.max_lines = sensor.line_max_count
         self.min_length = sensor.line_min_length
         self.min_stems = sensor.line_min_stems
+        self.max_gap = sensor.line_max_gap
+        mount = 0.5 * (vehicle or VehicleConfig()).body_length + sensor.mount_offset
+        self._mounts = ((mount, 0.0), (-mount, math.pi))  # (x, facing) of front and rear
+        self._min_range = sensor.min_range
+        self._range = sensor.range
+        self._half_fov = 0.5 * sensor.fov
+        self._fractions = (np.arange(GAP_SAMPLES) + 0.5) / GAP_SAMPLES
         rng = np.random.default_rng([seed, STREAM_LINE_FINDER])
         self._draws = rng.random((2, sensor.line_hypotheses))
         self._local = np.arange(sensor.line_hypotheses) % 2 == 0
@@ -102,11 +127,16 @@ class LineFinder:
             if counts[best] < self.min_inliers:
                 break
             members = (votes[:, best] > 0.0) & remaining
-            segment, members, clutter = self._refine(points, moments, members, remaining)
+            segment, members, verdict = self._refine(points, moments, members, remaining)
             counts[best] = -1.0
-            if clutter:  # too short for a row (one stem's arc): drop its points
+            if verdict == CLUTTER:  # too short for a row (one stem's arc): drop its points
                 remaining &= ~members
                 counts -= members.astype(np.float32) @ votes
+            elif verdict == SPARSE:
+                # Stems strung out along a line (the row ends): the points stay for the rows
+                # they belong to, but hypotheses that are this same line are spent.
+                overlap = members.astype(np.float32) @ votes
+                counts[overlap >= SAME_LINE_SHARE * counts] = -1.0
             if segment is None:
                 continue
             lines.append(segment)
@@ -129,18 +159,72 @@ class LineFinder:
         return pairs
 
     def _refine(self, points: np.ndarray, moments: np.ndarray, members: np.ndarray,
-                remaining: np.ndarray) -> tuple[LineSegment | None, np.ndarray, bool]:
+                remaining: np.ndarray) -> tuple[LineSegment | None, np.ndarray, int]:
         """Total-least-squares refit, twice re-gathering inliers among unused points.
 
-        Returns the segment (None when refused), its inliers, and whether they are clutter
-        (too short, or too few separate stems, to be a row: their points are dropped).
+        Returns the segment (None when refused), its inliers and the verdict: CLUTTER (too
+        short, or too few separate stems, to be a row: the caller drops the points), SPARSE
+        (no run of stems long enough between gaps wider than ``line_max_gap``), REFUSED.
+        """
+        fit = self._fit(points, moments, members, remaining, gather=2)
+        if fit is None:
+            return None, members, REFUSED
+        members, centre_x, centre_y, along_x, along_y = fit
+        inliers = int(np.count_nonzero(members))
+        if inliers < self.min_inliers:
+            return None, members, REFUSED
+        shift = centre_x * along_x + centre_y * along_y
+        position = points[members] @ self._along - shift
+        order = np.argsort(position, kind="stable")
+        ordered = position[order]
+        if ordered[-1] - ordered[0] < self.min_length:
+            return None, members, CLUTTER
+        steps = np.diff(ordered)
+        # One near stem returns dozens of points; a row needs several separate stems.
+        if 1 + int(np.count_nonzero(steps > STEM_GAP)) < self.min_stems:
+            return None, members, CLUTTER
+        breaks = np.flatnonzero(steps > self.max_gap)
+        if breaks.size:
+            breaks = self._seen_gaps(ordered, breaks, shift, centre_x, centre_y,
+                                     along_x, along_y)
+        if breaks.size:
+            kept = self._row_runs(ordered, steps, breaks)
+            if not kept.any():
+                return None, members, SPARSE
+            if not kept.all():
+                indices = np.flatnonzero(members)[order[kept]]
+                members = np.zeros_like(members)
+                members[indices] = True
+                if indices.size < self.min_inliers:
+                    return None, members, SPARSE
+                # Refit on the row-like runs only (no re-gathering: that could bring the
+                # isolated stems back).
+                fit = self._fit(points, moments, members, remaining, gather=0)
+                if fit is None:
+                    return None, members, SPARSE
+                members, centre_x, centre_y, along_x, along_y = fit
+                inliers = int(np.count_nonzero(members))
+                shift = centre_x * along_x + centre_y * along_y
+                position = points[members] @ self._along - shift
+        low, high = float(position.min()), float(position.max())
+        ends = [(centre_x + along_x * low, centre_y + along_y * low),
+                (centre_x + along_x * high, centre_y + along_y * high)]
+        ends.sort()
+        return _segment(ends[0], ends[1], inliers), members, ACCEPTED
+
+    def _fit(self, points: np.ndarray, moments: np.ndarray, members: np.ndarray,
+             remaining: np.ndarray, gather: int
+             ) -> tuple[np.ndarray, float, float, float, float] | None:
+        """Principal axis of ``members``, re-gathering inliers ``gather`` times.
+
+        Returns (members, centre x, centre y, direction x, direction y), None when too few
+        inliers remain. The direction is also left in ``self._along``.
         """
         along, across = self._along, self._across
-        centre_x = centre_y = 0.0
-        for _ in range(2):
+        for _ in range(max(gather, 1)):
             total, sum_x, sum_y, sum_xx, sum_yy, sum_xy = (members @ moments).tolist()
             if total < self.min_inliers:
-                return None, members, False
+                return None
             centre_x, centre_y = sum_x / total, sum_y / total
             sxx = sum_xx - sum_x * centre_x
             syy = sum_yy - sum_y * centre_y
@@ -149,28 +233,47 @@ class LineFinder:
             along_x, along_y = math.cos(angle), math.sin(angle)
             along[0], along[1] = along_x, along_y
             across[0], across[1] = -along_y, along_x
-            distance = points @ across
-            distance -= centre_y * along_x - centre_x * along_y
-            np.abs(distance, out=distance)
-            members = (distance < self.threshold) & remaining
-        inliers = int(np.count_nonzero(members))
-        if inliers < self.min_inliers:
-            return None, members, False
-        position = points[members] @ along
-        along_x, along_y = along.tolist()
-        shift = centre_x * along_x + centre_y * along_y
-        low, high = float(position.min()) - shift, float(position.max()) - shift
-        if high - low < self.min_length:
-            return None, members, True
-        # One near stem returns dozens of points; a row needs several separate stems.
-        ordered = np.sort(position)
-        stems = 1 + int(np.count_nonzero(np.diff(ordered) > STEM_GAP))
-        if stems < self.min_stems:
-            return None, members, True
-        ends = [(centre_x + along_x * low, centre_y + along_y * low),
-                (centre_x + along_x * high, centre_y + along_y * high)]
-        ends.sort()
-        return _segment(ends[0], ends[1], inliers), members, False
+            if gather > 0:
+                distance = points @ across
+                distance -= centre_y * along_x - centre_x * along_y
+                np.abs(distance, out=distance)
+                members = (distance < self.threshold) & remaining
+        return members, centre_x, centre_y, along_x, along_y
+
+    def _seen_gaps(self, ordered: np.ndarray, breaks: np.ndarray, shift: float,
+                   centre_x: float, centre_y: float, along_x: float, along_y: float
+                   ) -> np.ndarray:
+        """The wide gaps whose stretch in view of a LiDAR is still wider than the limit."""
+        starts = ordered[breaks] + shift
+        widths = ordered[breaks + 1] + shift - starts
+        # Sample points inside each gap, (gaps, samples), on the line in the robot frame.
+        offsets = starts[:, None] + widths[:, None] * self._fractions[None, :]
+        sample_x = offsets * along_x + (centre_x - shift * along_x)
+        sample_y = offsets * along_y + (centre_y - shift * along_y)
+        seen = np.zeros(sample_x.shape, dtype=bool)
+        for mount_x, facing in self._mounts:
+            dx = sample_x - mount_x
+            distance = np.hypot(dx, sample_y)
+            bearing = np.arctan2(sample_y, dx) - facing
+            bearing = np.abs(np.remainder(bearing + math.pi, math.tau) - math.pi)
+            seen |= ((distance >= self._min_range) & (distance <= self._range)
+                     & (bearing <= self._half_fov))
+        visible = widths * seen.mean(axis=1)
+        return breaks[visible > self.max_gap]
+
+    def _row_runs(self, ordered: np.ndarray, steps: np.ndarray, breaks: np.ndarray
+                  ) -> np.ndarray:
+        """Mask over ``ordered`` of the runs (split at ``breaks``) that are row-like."""
+        kept = np.zeros(ordered.size, dtype=bool)
+        starts = np.concatenate(([0], breaks + 1))
+        stops = np.concatenate((breaks + 1, [ordered.size]))
+        for start, stop in zip(starts.tolist(), stops.tolist(), strict=True):
+            if ordered[stop - 1] - ordered[start] < self.min_length:
+                continue
+            stems = 1 + int(np.count_nonzero(steps[start:stop - 1] > STEM_GAP))
+            if stems >= self.min_stems:
+                kept[start:stop] = True
+        return kept
 
 
 def _clip(value: float) -> float:

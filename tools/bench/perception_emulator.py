@@ -43,7 +43,7 @@ class PerceptionEmulator:
         self.robot = robot
         self.sensor = scenario.sensor
         self.lidar = LidarRig(scenario.sensor, scenario.vehicle, seed)
-        self.finder = LineFinder(scenario.sensor, seed)
+        self.finder = LineFinder(scenario.sensor, seed, scenario.vehicle)
         self.encoder = PerceptionPeer(database)
         self._dropout = np.random.default_rng([seed, STREAM_DROPOUT])
         self._left = LineModel()

@@ -68,6 +68,11 @@ class SensorConfig:
     line_min_stems: int = setting(
         3, "line finder: fewest separate stems (inlier clusters 6 cm apart) of a line",
         low=1, high=1000)
+    line_max_gap: float = setting(
+        1.0, "line finder: inliers farther apart than this (over ground a LiDAR sees) split "
+             "a line into runs and only row-like runs count; above the plant spacing, below "
+             "the row spacing (the row ends are no row), m",
+        low=0.01, high=100.0)
     line_max_count: int = setting(8, "line finder: most lines extracted per cycle",
                                   low=1, high=64)
     line_hypotheses: int = setting(192, "line finder: RANSAC hypotheses per cycle",
