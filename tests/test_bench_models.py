@@ -329,10 +329,10 @@ def test_gap_in_a_row_keeps_both_lines() -> None:
     assert result.left.intercept == pytest.approx(1.5, abs=0.05)
     assert result.left.last_x == pytest.approx(2.7 - 0.5, abs=0.05)
     assert result.right.last_x > 4.0
-    # At x = 2 the front LiDAR sees two stems beyond the gap: no row-like run, the line
-    # still ends at the gap (the body's blind zone widens it to 5.4 m here).
+    # At x = 2 the front LiDAR sees two stems beyond the gap: a run of the row, so one
+    # line spans the gap (5.4 m here with the body's blind zone), as on a real field.
     result = finder.find(rig.scan(holed, 2.0, 1.5, 0.0))
-    assert result.left is not None and result.left.last_x < -1.0
+    assert result.left is not None and result.left.last_x > 4.0
     # At x = 3.5 both sides of the gap hold rows of stems: one line spans it, as on a
     # real field.
     result = finder.find(rig.scan(holed, 3.5, 1.5, 0.0))

@@ -40,6 +40,8 @@ class Field:
             jitter = rng.standard_normal((2, per_row)) * config.plant_jitter
             np.clip(jitter, -jitter_limit, jitter_limit, out=jitter)
             keep = _gap_mask(rng, per_row, config.gap_probability, config.max_gap_plants)
+            if config.end_posts:
+                keep[0] = keep[-1] = True
             missing += per_row - int(keep.sum())
             xs.append((nominal_x + jitter[0])[keep])
             ys.append((row * config.spacing + jitter[1])[keep])

@@ -11,9 +11,10 @@ cover: where the stems end within sensor range, the segment ends (row ends, long
 A row is a dense run of stems. Inliers are split into runs wherever two consecutive ones
 (along the line) lie more than ``sensor.line_max_gap`` apart over ground the LiDARs look
 at (the stretch beside the body, which neither LiDAR sees, is no evidence of a gap); a run
-counts only when it is itself row-like (long enough, enough separate stems). The first
-stems of all rows, collinear across the rows one row spacing apart, thus form no line; a
-row with a gap keeps one line made of its runs on both sides.
+counts only with at least two neighbouring stems, and the runs kept must still make a row
+(length, stems). The first stems of all rows, collinear across the rows one row spacing
+apart, are single-stem runs and form no line; a row with gaps keeps one line made of its
+runs on both sides.
 
 The random pairs come from a table drawn once from the seeded generator, so the result
 is a pure function of the points (a replayed cycle gives the same lines).
@@ -34,6 +35,7 @@ COORDINATE_LIMIT_HIGH = 20.475
 STEM_GAP = 0.06  # inliers closer than this along the line may be one stem's arc, m
 LOCAL_WINDOW = 12  # half the hypotheses pair a point with one of its next scan neighbours
 GAP_SAMPLES = 24  # points along a wide gap tested for being in a LiDAR's view
+RUN_MIN_STEMS = 2  # a run between wide gaps is part of a row from two neighbouring stems on
 SAME_LINE_SHARE = 0.8  # a hypothesis with this share of its inliers in a refused line is it
 
 # Verdicts of a refit.
@@ -267,12 +269,17 @@ class LineFinder:
         kept = np.zeros(ordered.size, dtype=bool)
         starts = np.concatenate(([0], breaks + 1))
         stops = np.concatenate((breaks + 1, [ordered.size]))
+        stems = 0
+        low, high = math.inf, -math.inf
         for start, stop in zip(starts.tolist(), stops.tolist(), strict=True):
-            if ordered[stop - 1] - ordered[start] < self.min_length:
-                continue
-            stems = 1 + int(np.count_nonzero(steps[start:stop - 1] > STEM_GAP))
-            if stems >= self.min_stems:
+            run_stems = 1 + int(np.count_nonzero(steps[start:stop - 1] > STEM_GAP))
+            if run_stems >= RUN_MIN_STEMS:
                 kept[start:stop] = True
+                stems += run_stems
+                low, high = min(low, ordered[start]), max(high, ordered[stop - 1])
+        # The runs together must still make a row.
+        if stems < self.min_stems or high - low < self.min_length:
+            kept[:] = False
         return kept
 
 

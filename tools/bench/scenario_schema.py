@@ -33,6 +33,9 @@ class FieldConfig:
     gap_probability: float = setting(0.0, "probability that a gap (missing plants) starts "
                                           "at a plant", low=0.0, high=1.0)
     max_gap_plants: int = setting(10, "longest gap, plants", low=1, high=10_000)
+    end_posts: bool = setting(
+        False, "the first and last plant of every row always stand (a vineyard's trellis "
+               "anchor posts): gaps never shorten a row")
     stem_radius: float = setting(0.02, "plant stem radius, m", low=0.001, high=1.0)
     headland: float = setting(6.0, "free ground around the rows (plot and bounds), m",
                               low=0.0, high=1000.0)

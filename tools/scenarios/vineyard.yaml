@@ -6,8 +6,14 @@ vehicle:
   wheel_radius: 0.25
   max_wheel_speed: 1.0
 navigation:
-  single_line_distance: 1.25
-  intercept_switch_min: 0.42
+  # 0.5 s without any line before INITIAL, the original's one empty cycle at 2 Hz: at 40 Hz
+  # the default 3 cycles (75 ms) stop the robot mid-rotation when a LiDAR looks along a row.
+  nothing_found_cycles: 20
+  # End of row only once the last vine is farther behind than a vine spacing (1 m) beyond the
+  # body: stems beside the body are in neither LiDAR's view.
+  end_of_row_margin: 1.2
+  single_line_distance: 1.25  # half the 2.5 m row spacing
+  intercept_switch_min: 0.42  # the document's 0.5 m scaled by 2.5 / 3
 field:
   rows: 6
   spacing: 2.5
@@ -16,9 +22,15 @@ field:
   plant_jitter: 0.05
   gap_probability: 0.03
   max_gap_plants: 2
+  # Trellis anchor posts at both row ends: missing vines never shorten a row.
+  end_posts: true
   stem_radius: 0.05
   seed: 7
 sensor:
+  # Vines stand ±5 cm off the row line and are 10 cm thick: 6 cm would split the rows.
+  line_inlier_threshold: 0.15
+  # Above the 1 m vine spacing, below the 2.5 m row spacing (the row ends are no row).
+  line_max_gap: 1.5
   range: 5.0
   noise: 0.01
   rate_hz: 20
