@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import gzip
 import io
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -107,9 +108,31 @@ class LogSource:
                                  f"({type(error).__name__}: {error})") from error
 
 
+_CLASSIC_FRAME_LENGTH = len("123#0011223344556677")
+
+
 def parse_candump_line(line: str) -> can.Message | None:
     """One ``candump -l`` line as a message, or None when it is not a valid frame line."""
     parts = line.split()
+    # Fast path: a classic standard-ID frame with 8 data bytes, nearly every line of a log.
+    if len(parts) == 3:
+        stamp, channel, frame = parts
+        if (len(frame) == _CLASSIC_FRAME_LENGTH and frame[3] == "#" and stamp[:1] == "("
+                and stamp[-1:] == ")"):
+            try:
+                timestamp = float(stamp[1:-1])
+                can_id = int(frame[:3], 16)
+                payload = bytes.fromhex(frame[4:])
+            except ValueError:
+                return None
+            if not math.isfinite(timestamp) or len(payload) != 8:
+                return None
+            return can.Message(timestamp=timestamp, arbitration_id=can_id, is_extended_id=False,
+                               dlc=8, data=payload, channel=channel, check=False)
+    return _parse_general(parts)
+
+
+def _parse_general(parts: list[str]) -> can.Message | None:
     if len(parts) < 3 or len(parts) > 4:
         return None
     stamp, channel, frame = parts[0], parts[1], parts[2]
@@ -137,7 +160,7 @@ def parse_candump_line(line: str) -> can.Message | None:
             dlc = len(payload)
     except (ValueError, IndexError):
         return None
-    if timestamp != timestamp or timestamp in (float("inf"), float("-inf")):
+    if not math.isfinite(timestamp):
         return None
     if can_id & CAN_ERROR_FLAG:
         return can.Message(timestamp=timestamp, is_error_frame=True, channel=channel)

@@ -107,11 +107,11 @@ class ReplayEngine:
     def _cycle(self, time_us: int) -> None:
         now = time_us / MICROSECONDS
         runtime = self.runtime
+        state_before = runtime.navigation.output.state
+        supervisor_before = runtime.supervisor.state  # operator frames apply on receive
         for message in self._pending:
             runtime.receive(message, now)
         self._pending.clear()
-        state_before = runtime.navigation.output.state
-        supervisor_before = runtime.supervisor.state
         runtime.step(now)
         result = self.result
         result.cycles += 1
