@@ -66,6 +66,8 @@ def build_config(cls: type[ConfigT], values: Mapping[str, Any], prefix: str) -> 
         path = _join(prefix, name)
         hint = hints[name]
         if dataclasses.is_dataclass(hint):
+            if value is None:  # a section whose keys are all commented out
+                value = {}
             if not isinstance(value, dict):
                 raise ConfigError(f"{path}: expected a mapping (section), got {_show(value)}")
             arguments[name] = build_config(hint, value, path)  # type: ignore[arg-type]

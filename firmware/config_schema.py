@@ -95,7 +95,8 @@ class NavigationConfig:
     corridors: int = setting(0, "corridors to drive before END; 0 = never stop",
                              low=0, high=255)
     nothing_found_cycles: int = setting(
-        3, "complete perception cycles in a row without any valid line before INITIAL",
+        20, "complete perception cycles in a row without any valid line before INITIAL "
+        "(20 = 0.5 s at 40 Hz: a LiDAR looking along a row while rotating sees no line)",
         low=1, high=1000)
     reentry: str = setting(
         "resume",

@@ -3,9 +3,6 @@
 # (SPEC §3, "known defect"). Stops after 4 passes to show it.
 navigation:
   turn_pattern: left-only
-  # 0.5 s without any line before INITIAL, the original's one empty cycle at 2 Hz: at 40 Hz
-  # the default 3 cycles (75 ms) stop the robot mid-rotation when a LiDAR looks along a row.
-  nothing_found_cycles: 20
 field:
   rows: 4
   spacing: 3.0

@@ -9,9 +9,6 @@ vehicle:
   wheel_radius: 0.08
   max_wheel_speed: 0.6
 navigation:
-  # 0.5 s without any line before INITIAL, the original's one empty cycle at 2 Hz: at 40 Hz
-  # the default 3 cycles (75 ms) stop the robot mid-rotation when a LiDAR looks along a row.
-  nothing_found_cycles: 20
   single_line_distance: 0.375  # half the 0.75 m row spacing (default: half of 3 m)
   intercept_switch_min: 0.125  # the document's 0.5 m scaled by 0.75 / 3
   end_of_row_margin: 0.3  # above the 0.15 m plant spacing, scaled to the small body

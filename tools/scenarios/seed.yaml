@@ -1,10 +1,6 @@
 # The geometry of the source document (SPEC §5): 4 rows 3 m apart, plants every 0.3 m over
 # 8.7 m, a 2.0 × 1.0 m body, LiDARs 180°, 0.1–4 m, 40 Hz, σ = 1 cm.
 # Differs from the runtime defaults only where stated, with the reason.
-navigation:
-  # 0.5 s without any line before INITIAL, the original's one empty cycle at 2 Hz: at 40 Hz
-  # the default 3 cycles (75 ms) stop the robot mid-rotation when a LiDAR looks along a row.
-  nothing_found_cycles: 20
 field:
   rows: 4
   spacing: 3.0

@@ -6,9 +6,6 @@ vehicle:
   wheel_radius: 0.25
   max_wheel_speed: 1.0
 navigation:
-  # 0.5 s without any line before INITIAL, the original's one empty cycle at 2 Hz: at 40 Hz
-  # the default 3 cycles (75 ms) stop the robot mid-rotation when a LiDAR looks along a row.
-  nothing_found_cycles: 20
   # End of row only once the last vine is farther behind than a vine spacing (1 m) beyond the
   # body: stems beside the body are in neither LiDAR's view.
   end_of_row_margin: 1.2
