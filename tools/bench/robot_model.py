@@ -53,13 +53,6 @@ class RobotModel:
         # contacts() and clearance() of one state share one computation.
         self._footprint_key: tuple[int, float, float, float] | None = None
         self._footprint: tuple[np.ndarray, np.ndarray] = (np.empty(0, np.intp), np.empty(0))
-        # The stems as one (2, N) array (x, y) per field: each step of the footprint is one
-        # numpy call on both coordinates (the cost is per call, not per stem).
-        self._stacked_field: Field | None = None
-        self._stacked = np.empty((2, 0))
-        self._position = np.zeros((2, 1))
-        self._rotation = np.zeros((2, 2, 1))
-        self._half_size = np.array([[self._half_length], [self._half_width]])
         # Encoder noise drawn in blocks: the same stream as pairs drawn one at a time.
         self._noise: list[float] = []
         self._noise_next = 0
@@ -135,40 +128,16 @@ class RobotModel:
         return cos_h * dx + sin_h * dy, -sin_h * dx + cos_h * dy
 
     def _stem_gaps(self, field: Field) -> tuple[np.ndarray, np.ndarray]:
-        """Stems within reach and their surface distance to the body (≤ 0: touching).
-
-        The arithmetic of ``Field.near`` and ``to_robot_frame`` element by element (same
-        operations in the same order, so the same floats), on both coordinates at once.
-        """
+        """Stems within reach and their surface distance to the body (≤ 0: touching)."""
         state = self.state
         key = (id(field), state.x, state.y, state.heading)  # the pose, even if set by hand
         if key == self._footprint_key:
             return self._footprint
-        if self._stacked_field is not field:
-            self._stacked = np.stack((field.stem_x, field.stem_y))
-            self._stacked_field = field
-        radius = self._half_diagonal + CLEARANCE_SEARCH_M
-        part = field.window(state.x - radius, state.x + radius)
-        position = self._position
-        position[0, 0] = state.x
-        position[1, 0] = state.y
-        offset = self._stacked[:, part] - position  # (dx, dy) of the stems in the window
-        squares = offset * offset
-        inside = np.flatnonzero(squares[0] + squares[1] <= radius * radius)
-        offset = offset[:, inside]
-        cos_h, sin_h = math.cos(state.heading), math.sin(state.heading)
-        rotation = self._rotation  # rows: (cos, sin) → along, (−sin, cos) → across
-        rotation[0, 0, 0] = cos_h
-        rotation[0, 1, 0] = sin_h
-        rotation[1, 0, 0] = -sin_h
-        rotation[1, 1, 0] = cos_h
-        terms = rotation * offset[None, :, :]
-        frame = terms[:, 0] + terms[:, 1]  # (along, across)
-        outside = np.abs(frame, out=frame)
-        outside -= self._half_size
-        np.maximum(outside, 0.0, out=outside)
-        self._footprint = (inside + part.start,
-                           np.hypot(outside[0], outside[1]) - field.stem_radius)
+        nearby = field.near(state.x, state.y, self._half_diagonal + CLEARANCE_SEARCH_M)
+        along, across = self.to_robot_frame(field.stem_x[nearby], field.stem_y[nearby])
+        outside_x = np.maximum(np.abs(along) - self._half_length, 0.0)
+        outside_y = np.maximum(np.abs(across) - self._half_width, 0.0)
+        self._footprint = nearby, np.hypot(outside_x, outside_y) - field.stem_radius
         self._footprint_key = key
         return self._footprint
 

@@ -31,16 +31,19 @@ def _scenario(name: str | None, path: str | None) -> ScenarioConfig:
     return load_scenario_file(path) if path else load_scenario(name or "seed")
 
 
-def timed_runs(scenario: ScenarioConfig, runs: int) -> list[tuple[float, float]]:
-    """(simulated s, loop wall s) of each run."""
+def timed_runs(scenario: ScenarioConfig, runs: int) -> list[tuple[float, float, float]]:
+    """(simulated s, wall s, process CPU s) of each run (the event loop, as ``wall_time_s``).
+
+    CPU time is what the run costs on an idle machine; wall time also counts the time the
+    process waited for a core (other jobs on the build machine)."""
     results = []
     for _ in range(runs):
         gc.collect()
         bench = BenchRun(scenario)
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         result = bench.run()
-        wall = time.perf_counter() - start
-        results.append((result.metrics.sim_time_s, wall))
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
+        results.append((result.metrics.sim_time_s, wall, cpu))
     return results
 
 
@@ -135,13 +138,14 @@ def main(argv: list[str] | None = None) -> None:
     scenario = _scenario(options.scenario, options.field)
     results = timed_runs(scenario, options.runs)
     simulated = results[0][0]
-    walls = [wall for _, wall in results]
-    best, median = min(walls), statistics.median(walls)
     print(f"scenario {options.field or options.scenario}: {simulated:.2f} s simulated, "
           f"{options.runs} runs")
-    print(f"wall time   best {best:.3f} s   median {median:.3f} s")
-    print(f"real-time factor   best {simulated / best:.1f}x   median {simulated / median:.1f}x"
-          f"   (target {TARGET_FACTOR:.0f}x)")
+    for label, column in (("wall", 1), ("CPU", 2)):
+        times = [result[column] for result in results]
+        best, median = min(times), statistics.median(times)
+        print(f"{label:>4} time {best:6.3f} s best {median:6.3f} s median   real-time factor "
+              f"{simulated / best:5.1f}x best {simulated / median:5.1f}x median "
+              f"(target {TARGET_FACTOR:.0f}x)")
     if options.breakdown:
         sim, wall, rows = breakdown(scenario)
         print(f"\nbreakdown (instrumented run: {wall:.3f} s wall, {sim / wall:.1f}x)")

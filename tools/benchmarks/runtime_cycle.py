@@ -59,14 +59,30 @@ def time_cycles(traffic: RecordedLikeTraffic, first: int, count: int) -> list[fl
     return samples
 
 
-def retained_blocks(check_cycles: int, warm_up: int = WARM_UP_CYCLES
-                    ) -> tuple[int, int, list[str], RecordedLikeTraffic]:
+def retained_blocks(check_cycles: int, warm_up: int | None = None, copying_bus: bool = True,
+                    weave: bool = False) -> tuple[int, int, list[str], RecordedLikeTraffic]:
     """(net blocks, net bytes, top lines) retained by firmware/ and drivers/ over
-    ``check_cycles`` cycles after ``warm_up`` cycles."""
-    traffic = RecordedLikeTraffic()
+    ``check_cycles`` cycles after ``warm_up`` cycles (default: as many as checked).
+
+    Float objects make this delicate: CPython reuses freed floats from a free list, and a
+    reused float keeps the trace of the line that first allocated it, so a value stored in
+    a record can be counted under another file from one snapshot to the next (±1 or 2
+    blocks that do not grow). Hence: the input is exactly periodic (``weave`` off: the same
+    lines every perception cycle), the garbage collector is off during the run (a full
+    collection also empties the free lists) and the warm-up starts, as the checked window
+    does, right after a collection, with as many cycles, in steady state (after
+    ``WARM_UP_CYCLES`` cycles: START and the acceleration): both snapshots then see the
+    same history and a real leak of even one block per thousand cycles shows.
+    """
+    traffic = RecordedLikeTraffic(copying_bus=copying_bus, weave=weave)
+    warm_up = check_cycles if warm_up is None else warm_up
+    was_enabled = gc.isenabled()
     tracemalloc.start(1)
     try:
-        cycle = run_cycles(traffic, 0, warm_up)
+        cycle = run_cycles(traffic, 0, WARM_UP_CYCLES)  # START, acceleration: steady state
+        gc.collect()
+        gc.disable()
+        cycle = run_cycles(traffic, cycle, warm_up)
         gc.collect()
         before = tracemalloc.take_snapshot().filter_traces(hot_path_filters())
         run_cycles(traffic, cycle, check_cycles)
@@ -74,6 +90,8 @@ def retained_blocks(check_cycles: int, warm_up: int = WARM_UP_CYCLES
         after = tracemalloc.take_snapshot().filter_traces(hot_path_filters())
     finally:
         tracemalloc.stop()
+        if was_enabled:
+            gc.enable()
     differences = after.compare_to(before, "lineno")
     blocks = sum(difference.count_diff for difference in differences)
     size = sum(difference.size_diff for difference in differences)
@@ -86,9 +104,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--cycles", type=int, default=20_000, help="timed cycles")
     parser.add_argument("--check-cycles", type=int, default=10_000,
                         help="cycles of the tracemalloc check (after warm-up)")
+    parser.add_argument("--plain-bus", action="store_true",
+                        help="python-can's VirtualBus as it comes instead of the bench's "
+                             "CopyingVirtualBus (copy.deepcopy per receiver)")
     options = parser.parse_args(argv)
+    copying = not options.plain_bus
 
-    traffic = RecordedLikeTraffic()
+    traffic = RecordedLikeTraffic(copying_bus=copying)
     cycle = run_cycles(traffic, 0, WARM_UP_CYCLES)
     gc.collect()
     samples = time_cycles(traffic, cycle, options.cycles)
@@ -97,12 +119,13 @@ def main(argv: list[str] | None = None) -> None:
     samples.sort()
     p50 = samples[len(samples) // 2]
     p99 = samples[min(len(samples) - 1, int(len(samples) * 0.99))]
-    print(f"runtime cycle ({options.cycles} cycles after {WARM_UP_CYCLES} warm-up, "
+    bus = "CopyingVirtualBus" if copying else "VirtualBus"
+    print(f"runtime cycle on {bus} ({options.cycles} cycles after {WARM_UP_CYCLES} warm-up, "
           f"state {state}):")
     print(f"  p50 {p50:.1f} µs   p99 {p99:.1f} µs   mean {statistics.fmean(samples):.1f} µs"
           f"   max {samples[-1]:.1f} µs")
 
-    blocks, size, top, checked = retained_blocks(options.check_cycles)
+    blocks, size, top, checked = retained_blocks(options.check_cycles, copying_bus=copying)
     checked.close()
     print(f"tracemalloc, firmware/ + drivers/, {options.check_cycles} cycles after warm-up: "
           f"net {blocks} blocks, {size} bytes retained")

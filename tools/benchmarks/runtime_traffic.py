@@ -19,6 +19,7 @@ from drivers.can_bus import BusPort, open_bus
 from drivers.can_database import load_database
 from drivers.peer_encoders import OperatorPeer, PerceptionPeer, WheelCommandDecoder, WheelStatusPeer
 from drivers.perception_board import LineModel
+from drivers.virtual_bus import open_copying_virtual_bus
 from firmware.config_schema import BusConfig, RuntimeConfig
 from firmware.runtime import Runtime, Steering
 from firmware.supervisor import OperatorCommand
@@ -40,8 +41,8 @@ class RecordedLikeTraffic:
     frames back. Only ``runtime.cycle(time_of(cycle))`` between them is the runtime's work.
     """
 
-    def __init__(self, config: RuntimeConfig | None = None, steering: Steering | None = None
-                 ) -> None:
+    def __init__(self, config: RuntimeConfig | None = None, steering: Steering | None = None,
+                 copying_bus: bool = True, weave: bool = True) -> None:
         config = config or RuntimeConfig()
         # No give-up in a long straight pass; a virtual bus of our own.
         config = dataclasses.replace(
@@ -49,16 +50,21 @@ class RecordedLikeTraffic:
         database = load_database()
         bus_config = BusConfig(interface="virtual",
                                channel=f"rowpilot-traffic-{next(_channels)}")
-        self.port = BusPort.from_config(bus_config, Runtime.receive_ids(),
-                                        preserve_timestamps=True)
+        receive_ids = Runtime.receive_ids()
+        if copying_bus:  # as the bench runs it (drivers/virtual_bus.py)
+            self.port = BusPort(lambda: open_copying_virtual_bus(bus_config, receive_ids, True))
+            self.peer_bus = open_copying_virtual_bus(bus_config, (), preserve_timestamps=True)
+        else:  # python-can's VirtualBus as it comes (copy.deepcopy per receiver)
+            self.port = BusPort.from_config(bus_config, receive_ids, preserve_timestamps=True)
+            self.peer_bus = open_bus(bus_config, (), preserve_timestamps=True)
         self.runtime = Runtime(config, self.port, steering)
-        self.peer_bus = open_bus(bus_config, (), preserve_timestamps=True)
         self.perception = PerceptionPeer(database)
         self.wheels = WheelStatusPeer(database)
         self.operator = OperatorPeer(database)
         self.commands = WheelCommandDecoder(database)
         self._left = LineModel()
         self._right = LineModel()
+        self._weave = weave  # off: the same lines every cycle (an exactly periodic input)
         self._perception_index = 0
         self._status_index = 0
 
@@ -70,8 +76,9 @@ class RecordedLikeTraffic:
         return index / PERCEPTION_RATE_HZ
 
     def _lines(self, now: float) -> None:
-        weave = 0.05 * math.sin(0.7 * now)  # the robot weaves a little in the corridor
-        slope = 0.02 * math.sin(0.3 * now)
+        # The robot weaves a little in the corridor.
+        weave = 0.05 * math.sin(0.7 * now) if self._weave else 0.0
+        slope = 0.02 * math.sin(0.3 * now) if self._weave else 0.0
         for line, intercept in ((self._left, 1.5 - weave), (self._right, -1.5 - weave)):
             line.valid = True
             line.first_x = 0.2
