@@ -45,6 +45,21 @@ RESTARTING_FAULTS = (Fault.PERCEPTION_TIMEOUT | Fault.PERCEPTION_FAULT | Fault.M
 SENSOR_STATE_DEGRADED = 1
 SENSOR_STATE_FAULT = 2
 
+# Plain ints on the hot path: IntFlag arithmetic costs a Python call per operator. Every
+# combination is made once here, so publishing a value is a tuple index (no Fault() call).
+_FAULT_VALUES: tuple[Fault, ...] = tuple(Fault(value) for value in range(1 << len(Fault)))
+_PERCEPTION_TIMEOUT = int(Fault.PERCEPTION_TIMEOUT)
+_PERCEPTION_FAULT = int(Fault.PERCEPTION_FAULT)
+_PERCEPTION_BITS = _PERCEPTION_TIMEOUT | _PERCEPTION_FAULT
+_MOTOR_TIMEOUT = int(Fault.MOTOR_TIMEOUT)
+_MOTOR_FAULT = int(Fault.MOTOR_FAULT)
+_LOOP_OVERRUN = int(Fault.LOOP_OVERRUN)
+_BUS_ERROR = int(Fault.BUS_ERROR)
+_BAD_FRAMES = int(Fault.BAD_FRAMES)
+_OPERATOR_TIMEOUT = int(Fault.OPERATOR_TIMEOUT)
+_LATCHED = int(LATCHED_FAULTS)
+_RESTARTING = int(RESTARTING_FAULTS)
+
 
 @dataclass(slots=True)
 class FaultInputs:
@@ -102,47 +117,49 @@ class FaultMonitor:
 
     def update(self, inputs: FaultInputs, now: float) -> Fault:
         timeouts = self._timeouts
-        previous = self.active
-        faults = previous & LATCHED_FAULTS
+        previous = int(self.active)
+        faults = previous & _LATCHED
 
         # Perception: a timeout, or a stale or faulty cycle, holds until N healthy cycles.
-        perception_bad = Fault.NONE
+        perception_bad = 0
         if inputs.perception_age > timeouts.perception_s:
-            perception_bad |= Fault.PERCEPTION_TIMEOUT
+            perception_bad |= _PERCEPTION_TIMEOUT
         if inputs.new_perception_cycle:
             if (inputs.sensor_state == SENSOR_STATE_FAULT
                     or inputs.latency_ms > timeouts.perception_latency_max_ms):
-                perception_bad |= Fault.PERCEPTION_FAULT
+                perception_bad |= _PERCEPTION_FAULT
                 self._healthy_cycles = 0
             elif not perception_bad:
                 self._healthy_cycles += 1
-        if perception_bad & Fault.PERCEPTION_TIMEOUT:
+        if perception_bad & _PERCEPTION_TIMEOUT:
             self._healthy_cycles = 0
-        held = previous & (Fault.PERCEPTION_TIMEOUT | Fault.PERCEPTION_FAULT)
+        held = previous & _PERCEPTION_BITS
         if held and self._healthy_cycles < timeouts.recovery_cycles:
             perception_bad |= held
         faults |= perception_bad
         self.speed_scale_degraded = inputs.sensor_state == SENSOR_STATE_DEGRADED
 
         if inputs.motor_status_age > timeouts.motor_status_s:
-            faults |= Fault.MOTOR_TIMEOUT
+            faults |= _MOTOR_TIMEOUT
         if inputs.motor_fault:
-            faults |= Fault.MOTOR_FAULT
+            faults |= _MOTOR_FAULT
         self._lag_cycles = self._lag_cycles + 1 if inputs.loop_lagging else 0
         if self._lag_cycles >= self._lag_fault_cycles:
-            faults |= Fault.LOOP_OVERRUN
+            faults |= _LOOP_OVERRUN
         if self._bad_frames.update(inputs.rejected_frames_total, now):
-            faults |= Fault.BAD_FRAMES
+            faults |= _BAD_FRAMES
         if self._bus_errors.update(inputs.bus_errors_total, now):
-            faults |= Fault.BUS_ERROR
+            faults |= _BUS_ERROR
         if timeouts.operator_keepalive_s > 0.0 and inputs.operator_age > timeouts.operator_keepalive_s:
-            faults |= Fault.OPERATOR_TIMEOUT
+            faults |= _OPERATOR_TIMEOUT
 
-        self.active = faults
-        self.raised = faults & ~previous
-        self.cleared = previous & ~faults
-        self.restart_core = bool(self.cleared & RESTARTING_FAULTS) and not (faults & RESTARTING_FAULTS)
-        return faults
+        values = _FAULT_VALUES
+        cleared = previous & ~faults
+        self.active = values[faults]
+        self.raised = values[faults & ~previous]
+        self.cleared = values[cleared]
+        self.restart_core = bool(cleared & _RESTARTING) and not (faults & _RESTARTING)
+        return self.active
 
     def latch(self, fault: Fault) -> None:
         """A latched fault found after ``update`` in the same cycle (the state machine's)."""

@@ -47,6 +47,7 @@ class FramePort(Protocol):
 
 
 CONTROLLER_NODE = "CONTROLLER"
+_MOTOR_FAULT = int(Fault.MOTOR_FAULT)  # a plain int: IntFlag's & is a Python call per cycle
 
 
 class NullPort:
@@ -120,6 +121,10 @@ class Runtime:
         for handler_owner in (self.perception, self.motor, self.operator):
             for frame_id in handler_owner.states:
                 self._handlers[frame_id] = handler_owner.handle
+        # The reject counters of every receive state (lists mutated in place, never replaced).
+        self._reject_counters: tuple[list[int], ...] = tuple(
+            state.rejects for owner in (self.perception, self.motor, self.operator)
+            for state in owner.states.values())
         self._perception_sequence = 0  # last cycle copied into the navigation inputs
         self._fault_perception_sequence = 0  # last cycle the fault monitor has seen
         self._motor_sequence = 0
@@ -170,9 +175,8 @@ class Runtime:
     @property
     def rejected_frames(self) -> int:
         total = self.perception.dropped_cycles
-        for owner in (self.perception, self.motor, self.operator):
-            for state in owner.states.values():
-                total += state.reject_total
+        for rejects in self._reject_counters:
+            total += sum(rejects)
         return total
 
     # -- one cycle ------------------------------------------------------------------------
@@ -200,7 +204,7 @@ class Runtime:
 
         scale = self.config.gate.degraded_speed_scale if self.faults.speed_scale_degraded else 1.0
         command = self.gate.apply(output.left, output.right, output.motion, moving_allowed, scale)
-        command.enable = self.supervisor.enable and not (self.faults.active & Fault.MOTOR_FAULT)
+        command.enable = self.supervisor.enable and not (int(self.faults.active) & _MOTOR_FAULT)
         self.command = command
         self._send_outputs(now)
 

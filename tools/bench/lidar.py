@@ -55,6 +55,9 @@ class LidarRig:
         self._beam_origin = np.repeat(self.mount_x, beam_count)
         self._all_angles = np.tile(self.beam_angles, len(facings))
         self._front = np.array([facing == "front" for facing in facings])
+        # Per-call constants of _cast, made once: (sensors, 1) columns.
+        self._sign = np.where(self._front, 1.0, -1.0)[:, None]
+        self._mount_distance = np.abs(self.mount_x)[:, None]
         self._beam_base = (np.arange(len(facings)) * beam_count).astype(np.float64)
         # Noiseless range per beam of the last scan, (sensors, beams); inf = no hit.
         self.ranges = np.full((len(facings), beam_count), np.inf)
@@ -87,8 +90,8 @@ class LidarRig:
         forward = cos_h * dx + sin_h * dy  # stem centres in the robot frame
         left = cos_h * dy - sin_h * dx
         # Stem centres in every sensor's frame, (sensors, stems); a rear sensor is turned by π.
-        sign = np.where(self._front, 1.0, -1.0)[:, None]
-        along = sign * forward[None, :] - np.abs(self.mount_x)[:, None]
+        sign = self._sign
+        along = sign * forward[None, :] - self._mount_distance
         across = sign * left[None, :]
         distance = np.hypot(along, across)
         bearing = np.arctan2(across, along)
