@@ -26,17 +26,19 @@ SEND_FAILURES_BEFORE_UNHEALTHY = 50  # a full buffer is transient; this many in 
 
 def bus_arguments(config: BusConfig, receive_ids: Iterable[int],
                   preserve_timestamps: bool = False) -> dict[str, Any]:
-    """Keyword arguments of ``can.Bus`` for these settings (pure: testable without a bus)."""
-    filters: list[dict[str, Any]] = [
-        {"can_id": frame_id, "can_mask": STANDARD_ID_MASK, "extended": False}
-        for frame_id in sorted(set(receive_ids))]
-    if filters and config.interface in SOFTWARE_FILTERED:
-        # python-can filters these in software and would drop error frames (which it
-        # reports as extended); let extended frames through so they are seen and counted
-        filters.append({"can_id": 0, "can_mask": 0, "extended": True})
+    """Keyword arguments of ``can.Bus`` for these settings (pure: testable without a bus).
+
+    Interfaces that filter in software (virtual, socketcand) get no python-can filters:
+    its ``recv(0)`` returns None when the frame it took was filtered out, which would end a
+    cycle's drain early on foreign traffic. ``BusPort`` filters those itself.
+    """
+    filters: list[dict[str, Any]] | None = None
+    if config.interface not in SOFTWARE_FILTERED:
+        filters = [{"can_id": frame_id, "can_mask": STANDARD_ID_MASK, "extended": False}
+                   for frame_id in sorted(set(receive_ids))] or None
     arguments: dict[str, Any] = {
         "interface": config.interface, "channel": config.channel,
-        "can_filters": filters or None, "ignore_config": True,
+        "can_filters": filters, "ignore_config": True,
     }
     if config.interface == "socketcand":
         arguments["host"] = config.host
@@ -81,8 +83,11 @@ class BusPort:
 
     def __init__(self, bus_factory: Callable[[], can.BusABC],
                  backoff_initial_s: float = 0.1, backoff_max_s: float = 5.0,
-                 open_now: bool = True) -> None:
+                 open_now: bool = True, accept_ids: Iterable[int] | None = None) -> None:
         self._factory = bus_factory
+        # Software receive filter (interfaces without kernel filters); None: take all.
+        self._accept_ids = frozenset(accept_ids) if accept_ids else None
+        self.filtered_frames = 0
         self._backoff_initial = backoff_initial_s
         self._backoff_max = backoff_max_s
         self._backoff = backoff_initial_s
@@ -105,8 +110,10 @@ class BusPort:
     def from_config(cls, config: BusConfig, receive_ids: Iterable[int],
                     preserve_timestamps: bool = False) -> BusPort:
         ids = tuple(receive_ids)
+        software_filter = ids if config.interface in SOFTWARE_FILTERED else None
         return cls(lambda: open_bus(config, ids, preserve_timestamps),
-                   config.reopen_backoff_initial_s, config.reopen_backoff_max_s)
+                   config.reopen_backoff_initial_s, config.reopen_backoff_max_s,
+                   accept_ids=software_filter)
 
     def _open(self) -> bool:
         try:
@@ -144,8 +151,9 @@ class BusPort:
         return True
 
     def receive(self, timeout: float) -> can.Message | None:
-        """The next data frame, or None. Error frames are counted and skipped (after one,
-        the wait is not repeated: the caller's cycle goes on)."""
+        """The next data frame, or None. Error frames and (software-filtered interfaces)
+        frames on other IDs are counted and skipped; after one, the wait is not repeated:
+        the caller's cycle goes on."""
         bus = self.bus
         if bus is None:
             return None
@@ -160,10 +168,15 @@ class BusPort:
                 return None
             if message is None:
                 return None
-            if not message.is_error_frame:
-                return message
-            self._count_error_frame(message)
             wait = 0.0
+            if message.is_error_frame:
+                self._count_error_frame(message)
+                continue
+            accept = self._accept_ids
+            if accept is not None and message.arbitration_id not in accept:
+                self.filtered_frames += 1
+                continue
+            return message
 
     def _count_error_frame(self, message: can.Message) -> None:
         self.error_frames += 1

@@ -6,7 +6,7 @@ import can
 import pytest
 from can_test_support import virtual_pair
 
-from drivers.can_bus import CAN_ERROR_BUS_OFF, BusPort, bus_arguments, open_bus
+from drivers.can_bus import CAN_ERROR_BUS_OFF, BusPort, bus_arguments
 from firmware.config_schema import BusConfig
 from firmware.errors import BusError
 
@@ -16,7 +16,7 @@ def test_arguments_per_interface() -> None:
                                [0x101, 0x100])
     assert socketcand["host"] == "127.0.0.1" and socketcand["port"] == 4000
     assert socketcand["ignore_config"] is True
-    assert [f["can_id"] for f in socketcand["can_filters"]][:2] == [0x100, 0x101]
+    assert socketcand["can_filters"] is None  # filtered in BusPort (see bus_arguments)
     socketcan = bus_arguments(BusConfig(), [0x210])
     assert socketcan["interface"] == "socketcan" and "bitrate" not in socketcan
     assert socketcan["can_filters"] == [{"can_id": 0x210, "can_mask": 0x7FF, "extended": False}]
@@ -24,22 +24,24 @@ def test_arguments_per_interface() -> None:
     assert pcan["bitrate"] == 500_000
 
 
-def test_open_bus_filters_to_subscribed_ids() -> None:
+def test_port_filters_to_subscribed_ids_without_ending_the_drain() -> None:
     config = BusConfig(interface="virtual", channel="rowpilot-bus-filter")
-    receiver = open_bus(config, [0x100, 0x210], preserve_timestamps=True)
+    port = BusPort.from_config(config, [0x100, 0x210], preserve_timestamps=True)
     sender = can.Bus(interface="virtual", channel=config.channel, preserve_timestamps=True,
                      ignore_config=True)
     try:
         for frame_id in (0x123, 0x100, 0x7FF, 0x210):
             sender.send(can.Message(arbitration_id=frame_id, data=bytes(8),
                                     is_extended_id=False, timestamp=frame_id / 1000))
-        received = [receiver.recv(timeout=1.0) for _ in range(2)]
+        # Zero timeout, as the runtime drains: foreign frames must not end the drain.
+        received = [port.receive(0.0) for _ in range(2)]
         assert [m.arbitration_id for m in received if m] == [0x100, 0x210]
         assert received[0] is not None and received[0].timestamp == pytest.approx(0.256)
-        assert receiver.recv(timeout=0.05) is None
+        assert port.filtered_frames == 2
+        assert port.receive(0.0) is None
     finally:
         sender.shutdown()
-        receiver.shutdown()
+        port.close()
 
 
 def test_send_failure_counted_never_raised() -> None:

@@ -10,7 +10,7 @@ from collections.abc import Iterator
 import can
 import pytest
 
-from drivers.can_bus import open_bus
+from drivers.can_bus import BusPort, open_bus
 from drivers.can_database import load_database
 from drivers.peer_encoders import PerceptionPeer
 from drivers.perception_board import LineModel, PerceptionBoard
@@ -109,7 +109,7 @@ def test_perception_cycle_through_the_hub(hub: LoopbackHub) -> None:
     database = load_database()
     board = PerceptionBoard(database)
     config = BusConfig(interface="socketcand", channel="vcan0", port=hub.port)
-    receiver = open_bus(config, board.receive_ids)
+    receiver = BusPort.from_config(config, board.receive_ids)
     sender = open_bus(config, [], preserve_timestamps=True)
     try:
         peer = PerceptionPeer(database)
@@ -117,11 +117,13 @@ def test_perception_cycle_through_the_hub(hub: LoopbackHub) -> None:
         for frame in peer.cycle_messages(line, None, 0, 1, 8, timestamp=0.025):
             sender.send(frame)
         sender.send(can.Message(arbitration_id=0x555, data=bytes(8), is_extended_id=False))
-        completed = [board.handle(message) for message in _receive_all(receiver, 3)]
+        frames = [receiver.receive(5.0) for _ in range(3)]
+        completed = [board.handle(message) for message in frames if message is not None]
         assert completed == [False, False, True]
         assert board.snapshot.receive_time == pytest.approx(0.025)
         assert board.snapshot.left.valid and board.snapshot.left.intercept == pytest.approx(1.5)
-        assert receiver.recv(timeout=0.1) is None  # 0x555 filtered out
+        assert receiver.receive(0.2) is None  # 0x555 filtered out (counted)
+        assert receiver.filtered_frames == 1
     finally:
-        receiver.shutdown()
+        receiver.close()
         sender.shutdown()
