@@ -5,9 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from drivers.can_database import load_database
-from tools.can_interface_table import interface_table
+from tools.can_interface_table import interface_table, update_readme
 
 DOCUMENT = Path(__file__).resolve().parent.parent / "docs" / "CAN_INTERFACE.md"
+README = Path(__file__).resolve().parent.parent / "README.md"
 
 
 def test_document_matches_the_dbc() -> None:
@@ -23,3 +24,11 @@ def test_table_lists_every_message_and_signal() -> None:
         assert f"| 0x{message.frame_id:03X} | {message.name} |" in text
         for signal in message.signals:
             assert f"| {message.name} | {signal.name} |" in text
+
+
+def test_readme_documents_the_interface_from_the_dbc() -> None:
+    text = README.read_text(encoding="utf-8")
+    assert update_readme(text, load_database()) == text, (
+        "the README's CAN tables are stale: run python -m tools.can_interface_table "
+        "--readme README.md")
+    assert "| 0x101 | PERCEPTION_LEFT_LINE |" in text

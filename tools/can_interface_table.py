@@ -67,8 +67,36 @@ def interface_table(database: Database) -> str:
     return "\n".join(lines) + "\n"
 
 
+README_BEGIN = "<!-- can-interface:begin -->"
+README_END = "<!-- can-interface:end -->"
+
+
+def readme_section(database: Database) -> str:
+    """The message and signal tables as a README subsection (headings one level down)."""
+    table = interface_table(database)
+    body = table[table.index("## Messages"):]
+    return body.replace("## Messages", "### Messages").replace("## Signals", "### Signals")
+
+
+def update_readme(text: str, database: Database) -> str:
+    """``text`` with the part between the README markers replaced by the generated tables."""
+    start = text.index(README_BEGIN) + len(README_BEGIN)
+    end = text.index(README_END)
+    return f"{text[:start]}\n{readme_section(database)}{text[end:]}"
+
+
 def main() -> int:
-    sys.stdout.write(interface_table(load_database()))
+    """Print docs/CAN_INTERFACE.md; with --readme FILE, update that README in place."""
+    arguments = sys.argv[1:]
+    database = load_database()
+    if arguments[:1] == ["--readme"] and len(arguments) == 2:
+        path = arguments[1]
+        with open(path, encoding="utf-8") as readme:
+            text = readme.read()
+        with open(path, "w", encoding="utf-8") as readme:
+            readme.write(update_readme(text, database))
+        return 0
+    sys.stdout.write(interface_table(database))
     return 0
 
 
