@@ -110,6 +110,12 @@ class NavigationConfig:
         low=0.0, high=10.0)
     end_of_row_cycles: int = setting(
         2, "perception cycles in a row the end-of-row guard must hold", low=1, high=100)
+    end_of_row_rule: str = setting(
+        "any",
+        "any: the corridor ends when any valid line ends (the document); all: only when every "
+        "valid line has ended, so one row cut short (plants missing at its end) does not end "
+        "the corridor and turn the robot into the other, longer row",
+        choices=("any", "all"))
     turn_begin_angle: float = setting(math.pi / 3.5, "Turn Begin rotates until |θ| ≥ this, rad",
                                       low=0.05, high=math.pi / 2)
     turn_merge_angle: float = setting(math.pi / 6.0, "Turn Merge rotates until |θ| ≥ this, rad",
@@ -138,6 +144,10 @@ class NavigationConfig:
         math.pi, "give up a rotation state after turning this angle, rad", low=0.1, high=10.0)
     rotation_max_time_s: float = setting(
         30.0, "give up a rotation state after this time, s", low=1.0, high=600.0)
+    lost_max_time_s: float = setting(
+        30.0, "give up (fault) after waiting this long in INITIAL for lines once they were "
+        "lost (nothing_found, resume); 0 = wait for ever. The first start after START waits "
+        "without limit", low=0.0, high=3600.0)
 
 
 DEFAULT_RULES: list[list[list[str]]] = [

@@ -57,11 +57,29 @@ def lines_behind(left: LineObservation, right: LineObservation) -> bool:
     return (left.valid and left.last_x < 0.0) or (right.valid and right.last_x < 0.0)
 
 
-def end_of_row_forward(left: LineObservation, right: LineObservation, limit: float) -> bool:
-    """Driving forward: a valid line ends more than ``limit`` behind the body centre."""
-    return (left.valid and left.last_x < -limit) or (right.valid and right.last_x < -limit)
+def end_of_row_forward(left: LineObservation, right: LineObservation, limit: float,
+                       every: bool = False) -> bool:
+    """Driving forward: a valid line ends more than ``limit`` behind the body centre.
+
+    ``every``: only when every valid line does (and at least one is valid).
+    """
+    left_ended = left.valid and left.last_x < -limit
+    right_ended = right.valid and right.last_x < -limit
+    if every:
+        return (left_ended or right_ended) and (left_ended or not left.valid) \
+            and (right_ended or not right.valid)
+    return left_ended or right_ended
 
 
-def end_of_row_backward(left: LineObservation, right: LineObservation, limit: float) -> bool:
-    """Driving backward: a valid line starts more than ``limit`` ahead of the body centre."""
-    return (left.valid and left.first_x > limit) or (right.valid and right.first_x > limit)
+def end_of_row_backward(left: LineObservation, right: LineObservation, limit: float,
+                        every: bool = False) -> bool:
+    """Driving backward: a valid line starts more than ``limit`` ahead of the body centre.
+
+    ``every``: only when every valid line does (and at least one is valid).
+    """
+    left_ended = left.valid and left.first_x > limit
+    right_ended = right.valid and right.first_x > limit
+    if every:
+        return (left_ended or right_ended) and (left_ended or not left.valid) \
+            and (right_ended or not right.valid)
+    return left_ended or right_ended

@@ -39,6 +39,7 @@ class NavigationFault(IntFlag):
     GIVE_UP_PASS = 2
     GIVE_UP_TURN_MID = 4
     GIVE_UP_ROTATION = 8
+    GIVE_UP_LOST = 16  # no line for navigation.lost_max_time_s after the lines were lost
 
 
 TURN_BEGIN_STATES = (NavState.LEFT_TURN_BEGIN, NavState.RIGHT_TURN_BEGIN)

@@ -16,6 +16,13 @@ it was in (Begin, Mid with its stored intercept and distance, Merge), so the rob
 re-enters the corridor it came from. With ``document`` the start rule applies again.
 ``resume()`` (the runtime's PAUSE → RESUME, or inputs healthy again after a fault) re-enters
 INITIAL the same way.
+
+Lost for good: INITIAL entered through nothing_found or ``resume()`` waits for lines at most
+``navigation.lost_max_time_s`` (0 = for ever); then it latches GIVE_UP_LOST, so that the
+operator sees a fault instead of a robot standing still in RUNNING. The first start after
+START waits without limit (the operator is there). End of row
+(``navigation.end_of_row_rule``): ``any`` valid line ending fires the guard (the document),
+``all`` only every valid line ending.
 """
 
 from __future__ import annotations
@@ -58,8 +65,9 @@ def _finite_fraction(value: float) -> float:
 class NavigationStateMachine:
     __slots__ = (
         "_begin_angle", "_below_since", "_corridor_limit", "_end_of_row_count",
-        "_end_of_row_limit", "_entry_pending", "_entry_time", "_entry_wheel_sequence",
-        "_fault", "_has_perception", "_initial_target", "_last_now", "_navigation",
+        "_end_of_row_every", "_end_of_row_limit", "_entry_pending", "_entry_time",
+        "_entry_wheel_sequence", "_fault", "_has_perception", "_initial_target",
+        "_last_now", "_lost", "_navigation",
         "_nothing_found_count", "_output", "_pass_left", "_pass_right", "_pending",
         "_perception_sequence", "_phase_angle", "_phase_distance", "_phase_time",
         "_resume_continues", "_resume_state", "_row_index", "_sense", "_state",
@@ -73,6 +81,7 @@ class NavigationStateMachine:
         self._steering = steering
         self._track_width = vehicle.track_width
         self._end_of_row_limit = 0.5 * vehicle.body_length + navigation.end_of_row_margin
+        self._end_of_row_every = navigation.end_of_row_rule == "all"
         self._begin_angle = navigation.turn_begin_angle
         self._output = NavigationOutput()
         self.start(0)
@@ -105,6 +114,7 @@ class NavigationStateMachine:
         self._initial_target = NavState.INITIAL
         self._nothing_found_count = 0
         self._end_of_row_count = 0
+        self._lost = False  # INITIAL after START waits for lines without a time limit
         self._has_perception = False
         self._perception_sequence = 0
         self._entry_pending = True  # entry time and wheel sequence taken at the next step
@@ -138,6 +148,7 @@ class NavigationStateMachine:
             self._remember_interrupted_phase()
             self._state = NavState.INITIAL
             self._transitions += 1
+            self._lost = True
         self._initial_target = NavState.INITIAL
         self._nothing_found_count = 0
         self._has_perception = False  # the latest lines are examined at the next step
@@ -189,6 +200,12 @@ class NavigationStateMachine:
                                          or self._phase_time > navigation.rotation_max_time_s):
             self._fault = NavigationFault.GIVE_UP_ROTATION
             return
+        # Lost and no line back in time: stopped either way, but the operator must know.
+        if (state == NavState.INITIAL and self._lost and navigation.lost_max_time_s > 0.0
+                and self._initial_target == NavState.INITIAL
+                and now - self._entry_time >= navigation.lost_max_time_s):
+            self._fault = NavigationFault.GIVE_UP_LOST
+            return
         if new_cycle:
             if inputs.left.valid or inputs.right.valid:
                 self._nothing_found_count = 0
@@ -220,10 +237,11 @@ class NavigationStateMachine:
             if left.valid or right.valid:
                 self._steer(left, right, backward=state == NavState.BACKWARD)
             if new_cycle:
+                limit, every = self._end_of_row_limit, self._end_of_row_every
                 if state == NavState.FORWARD:
-                    fired = geometry.end_of_row_forward(left, right, self._end_of_row_limit)
+                    fired = geometry.end_of_row_forward(left, right, limit, every)
                 else:
-                    fired = geometry.end_of_row_backward(left, right, self._end_of_row_limit)
+                    fired = geometry.end_of_row_backward(left, right, limit, every)
                 self._end_of_row_count = self._end_of_row_count + 1 if fired else 0
                 if self._end_of_row_count >= self._navigation.end_of_row_cycles:
                     self._row_index += 1
@@ -340,6 +358,7 @@ class NavigationStateMachine:
         self._initial_target = NavState.INITIAL
         self._nothing_found_count = 0
         self._enter(NavState.INITIAL, inputs, now, continues=False)
+        self._lost = True
 
     def _remember_interrupted_phase(self) -> None:
         """Re-entry ``resume``: the phase INITIAL continues when lines return."""
@@ -363,6 +382,7 @@ class NavigationStateMachine:
         self._state = state
         self._transitions += 1
         self._entry_time = now
+        self._lost = False
         self._entry_wheel_sequence = inputs.wheel_sequence
         self._wheels_below = False
         self._stopped = False

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from navigation_test_support import END_LIMIT, Harness, RecordingSteering
+from navigation_test_support import END_LIMIT, Harness, RecordingSteering, set_line
 
 from firmware.nav_state import Motion, NavigationFault, NavState
 
@@ -542,3 +542,92 @@ def test_give_up_rotation_after_time() -> None:
     harness.steps(10, wheel_status=True)
     assert harness.output.fault == NavigationFault.GIVE_UP_ROTATION
     assert harness.output.motion == Motion.STOP
+
+
+# --------------------------------------------------------------------------- end-of-row rule
+def test_end_of_row_rule_all_waits_for_every_valid_line() -> None:
+    harness = Harness(end_of_row_rule="all", end_of_row_cycles=1)
+    harness.to_forward()
+    # The left row is cut short (plants missing at its end), the right one goes on.
+    set_line(harness.inputs.left, -4.0, -END_LIMIT - 0.5, 1.5)
+    set_line(harness.inputs.right, -4.0, 2.0, -1.5)
+    harness.inputs.perception_sequence += 1
+    harness.step()
+    assert harness.state == NavState.FORWARD
+    harness.lines(first_x=-4.0, last_x=-END_LIMIT - 0.1)  # both rows ended
+    harness.step()
+    assert harness.state == NavState.LINEAR_STOP
+
+
+def test_end_of_row_rule_all_with_one_valid_line() -> None:
+    harness = Harness(end_of_row_rule="all", end_of_row_cycles=1)
+    harness.to_backward()
+    harness.lines(first_x=END_LIMIT + 0.1, last_x=4.0, left=None)
+    harness.step()
+    assert harness.state == NavState.LINEAR_STOP
+
+
+def test_end_of_row_rule_any_is_the_document() -> None:
+    harness = Harness(end_of_row_cycles=1)
+    harness.to_backward()
+    set_line(harness.inputs.left, -2.0, 4.0, 1.5)
+    set_line(harness.inputs.right, END_LIMIT + 0.1, 4.0, -1.5)
+    harness.inputs.perception_sequence += 1
+    harness.step()
+    assert harness.state == NavState.LINEAR_STOP
+
+
+# --------------------------------------------------------------------------- lost for good
+def _lose_lines(harness: Harness) -> None:
+    for _ in range(harness.navigation.nothing_found_cycles):
+        harness.nothing()
+        harness.step()
+    assert harness.state == NavState.INITIAL
+
+
+def test_lost_in_initial_gives_up_after_the_limit() -> None:
+    harness = Harness(lost_max_time_s=1.0)
+    harness.to_forward()
+    _lose_lines(harness)
+    harness.settle(0.9)  # no new perception cycle: still waiting
+    assert harness.output.fault == NavigationFault.NONE
+    harness.settle(0.2)
+    output = harness.output
+    assert output.fault == NavigationFault.GIVE_UP_LOST
+    assert (output.left, output.right, output.motion) == (0.0, 0.0, Motion.STOP)
+    harness.lines()  # a latched fault holds even when lines come back
+    harness.settle()
+    assert harness.output.fault == NavigationFault.GIVE_UP_LOST
+    assert harness.state == NavState.INITIAL
+
+
+def test_lines_back_in_time_resume_without_fault() -> None:
+    harness = Harness(lost_max_time_s=1.0)
+    harness.to_forward()
+    _lose_lines(harness)
+    harness.settle(0.8)
+    harness.lines()
+    harness.step()
+    harness.settle(0.5)
+    assert harness.state == NavState.FORWARD
+    assert harness.output.fault == NavigationFault.NONE
+
+
+def test_first_start_and_zero_limit_wait_for_ever() -> None:
+    harness = Harness(lost_max_time_s=1.0)
+    harness.settle(5.0)  # after START, before any line: the operator is there
+    assert harness.state == NavState.INITIAL and harness.output.fault == NavigationFault.NONE
+    patient = Harness(lost_max_time_s=0.0)
+    patient.to_forward()
+    _lose_lines(patient)
+    patient.settle(5.0)
+    assert patient.state == NavState.INITIAL and patient.output.fault == NavigationFault.NONE
+
+
+def test_lost_after_resume_counts_too() -> None:
+    harness = Harness(lost_max_time_s=1.0)
+    harness.to_forward()
+    harness.machine.resume()  # PAUSE → RESUME mid-pass
+    harness.nothing()
+    harness.settle(1.1)
+    assert harness.output.fault == NavigationFault.GIVE_UP_LOST

@@ -14,7 +14,10 @@ at (the stretch beside the body, which neither LiDAR sees, is no evidence of a g
 counts only with at least two neighbouring stems, and the runs kept must still make a row
 (length, stems). The first stems of all rows, collinear across the rows one row spacing
 apart, are single-stem runs and form no line; a row with gaps keeps one line made of its
-runs on both sides.
+runs on both sides. Once the row-like runs make a row, a lone stem beyond a wide gap that
+lies on their line (a vine between missing ones, a trellis end post, the last plant whose
+neighbour the body hides) belongs to it again: it extends the row to where the stems really
+end, so a lone stem never shortens a row into a false end of row.
 
 The random pairs come from a table drawn once from the seeded generator, so the result
 is a pure function of the points (a replayed cycle gives the same lines).
@@ -77,6 +80,7 @@ class LineFinder:
         self.min_length = sensor.line_min_length
         self.min_stems = sensor.line_min_stems
         self.max_gap = sensor.line_max_gap
+        self.lone_gap = sensor.line_lone_stem_gap
         mount = 0.5 * (vehicle or VehicleConfig()).body_length + sensor.mount_offset
         self._mounts = ((mount, 0.0), (-mount, math.pi))  # (x, facing) of front and rear
         self._min_range = sensor.min_range
@@ -194,17 +198,32 @@ class LineFinder:
             if not kept.any():
                 return None, members, SPARSE
             if not kept.all():
+                members_before = members
                 indices = np.flatnonzero(members)[order[kept]]
                 members = np.zeros_like(members)
                 members[indices] = True
                 if indices.size < self.min_inliers:
                     return None, members, SPARSE
-                # Refit on the row-like runs only (no re-gathering: that could bring the
-                # isolated stems back).
+                # Refit on the row-like runs only (no re-gathering: that could bring
+                # stems of other rows in).
                 fit = self._fit(points, moments, members, remaining, gather=0)
                 if fit is None:
                     return None, members, SPARSE
                 members, centre_x, centre_y, along_x, along_y = fit
+                # A lone stem between wide gaps (a vine between missing ones, an end post,
+                # the last plant before the body hides its neighbour) is still part of the
+                # row when it lies on the row's line: it extends the row, never makes one.
+                lone = np.flatnonzero(members_before & ~members)
+                if lone.size:
+                    offset = centre_y * along_x - centre_x * along_y
+                    distance = points[lone] @ self._across - offset
+                    admitted = lone[np.abs(distance) < self.threshold]
+                    if admitted.size:
+                        members[admitted] = True
+                        fit = self._fit(points, moments, members, remaining, gather=0)
+                        if fit is None:
+                            return None, members, SPARSE
+                        members, centre_x, centre_y, along_x, along_y = fit
                 inliers = int(np.count_nonzero(members))
                 shift = centre_x * along_x + centre_y * along_y
                 position = points[members] @ self._along - shift
@@ -267,15 +286,27 @@ class LineFinder:
                   ) -> np.ndarray:
         """Mask over ``ordered`` of the runs (split at ``breaks``) that are row-like."""
         kept = np.zeros(ordered.size, dtype=bool)
-        starts = np.concatenate(([0], breaks + 1))
-        stops = np.concatenate((breaks + 1, [ordered.size]))
+        starts = np.concatenate(([0], breaks + 1)).tolist()
+        stops = np.concatenate((breaks + 1, [ordered.size])).tolist()
+        run_stems = [1 + int(np.count_nonzero(steps[start:stop - 1] > STEM_GAP))
+                     for start, stop in zip(starts, stops, strict=True)]
+        row_like = [count >= RUN_MIN_STEMS for count in run_stems]
+        if self.lone_gap > 0.0 and any(row_like):
+            # Lone stems chained to a row-like run by gaps of at most lone_gap, both ways.
+            for runs in (range(1, len(starts)), range(len(starts) - 2, -1, -1)):
+                for run in runs:
+                    neighbour = run - 1 if runs.step > 0 else run + 1
+                    if row_like[run] or not row_like[neighbour]:
+                        continue
+                    near, far = (stops[neighbour] - 1, starts[run]) if runs.step > 0 \
+                        else (starts[neighbour], stops[run] - 1)
+                    row_like[run] = abs(ordered[near] - ordered[far]) <= self.lone_gap
         stems = 0
         low, high = math.inf, -math.inf
-        for start, stop in zip(starts.tolist(), stops.tolist(), strict=True):
-            run_stems = 1 + int(np.count_nonzero(steps[start:stop - 1] > STEM_GAP))
-            if run_stems >= RUN_MIN_STEMS:
+        for start, stop, count, keep in zip(starts, stops, run_stems, row_like, strict=True):
+            if keep:
                 kept[start:stop] = True
-                stems += run_stems
+                stems += count
                 low, high = min(low, ordered[start]), max(high, ordered[stop - 1])
         # The runs together must still make a row.
         if stems < self.min_stems or high - low < self.min_length:

@@ -76,6 +76,11 @@ class SensorConfig:
              "a line into runs and only row-like runs count; above the plant spacing, below "
              "the row spacing (the row ends are no row), m",
         low=0.01, high=100.0)
+    line_lone_stem_gap: float = setting(
+        0.0, "line finder: a lone stem at most this far from a row-like run (chained) counts "
+             "towards making a row, as a row seen end-on with gaps and occlusions looks; "
+             "0 = lone stems only extend a row the runs already make, m",
+        low=0.0, high=100.0)
     line_max_count: int = setting(8, "line finder: most lines extracted per cycle",
                                   low=1, high=64)
     line_hypotheses: int = setting(192, "line finder: RANSAC hypotheses per cycle",

@@ -9,6 +9,9 @@ navigation:
   # End of row only once the last vine is farther behind than a vine spacing (1 m) beyond the
   # body: stems beside the body are in neither LiDAR's view.
   end_of_row_margin: 1.2
+  # A missing vine next to an end post hides the row's end from the LiDARs (the post stands
+  # beside the body): the corridor ends when both rows have ended, not one.
+  end_of_row_rule: all
   single_line_distance: 1.25  # half the 2.5 m row spacing
   intercept_switch_min: 0.42  # the document's 0.5 m scaled by 2.5 / 3
 field:
@@ -28,7 +31,12 @@ sensor:
   line_inlier_threshold: 0.15
   # Above the 1 m vine spacing, below the 2.5 m row spacing (the row ends are no row).
   line_max_gap: 1.5
-  range: 5.0
+  # Seen end-on from the headland, a row with missing vines shows lone vines 2-3 m apart
+  # (occlusion, gaps of 2 vines); a line through two vines meets no other row within 3.5 m.
+  line_lone_stem_gap: 3.5
+  # An outdoor LiDAR for vineyards (10-25 m class); 5 m barely reaches the rows from the
+  # headland, where the turns must still see them.
+  range: 8.0
   noise: 0.01
   rate_hz: 20
 plant:
