@@ -96,17 +96,22 @@ class ServiceLoop:
         runtime = self.runtime
         keeper = self.keeper
         period = keeper.period
-        while not self.stop_requested:
-            deadline = keeper.wait()
-            runtime.timing.lagging = keeper.lagging
-            runtime.cycle(deadline)
-            runtime.timing.cycle_load = (self.clock.now() - deadline) / period
-            if self._watchdog_interval and deadline >= self._next_watchdog:
-                self.notifier.watchdog()  # type: ignore[union-attr]
-                self._next_watchdog = deadline + self._watchdog_interval
-            if duration_s and deadline - start >= duration_s:
-                break
-        runtime.shutdown(self.clock.now())
+        try:
+            while not self.stop_requested:
+                deadline = keeper.wait()
+                started = self.clock.now()
+                runtime.timing.lagging = keeper.lagging
+                runtime.cycle(deadline)
+                # the share of the period the cycle's own work used (lateness is separate)
+                runtime.timing.cycle_load = (self.clock.now() - started) / period
+                if self._watchdog_interval and deadline >= self._next_watchdog:
+                    self.notifier.watchdog()  # type: ignore[union-attr]
+                    self._next_watchdog = deadline + self._watchdog_interval
+                if duration_s and deadline - start >= duration_s:
+                    break
+        finally:
+            # also after an exception in a cycle: the last command is speeds 0, Enable 0
+            runtime.shutdown(self.clock.now())
 
 
 def run_service(arguments: argparse.Namespace) -> int:

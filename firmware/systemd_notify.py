@@ -18,6 +18,9 @@ class SystemdNotifier:
             # A leading '@' names a socket in the abstract namespace.
             self._address = "\0" + address[1:] if address.startswith("@") else address
             self._socket = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM | socket.SOCK_CLOEXEC)
+            # Never block the control loop: a full queue (net.unix.max_dgram_qlen datagrams
+            # not yet read by the manager) fails the send, which is counted, not waited for.
+            self._socket.setblocking(False)
         watchdog_usec = environment.get("WATCHDOG_USEC", "")
         watchdog_pid = environment.get("WATCHDOG_PID", "")
         self.watchdog_interval_s = 0.0

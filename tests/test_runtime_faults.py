@@ -258,7 +258,7 @@ def test_stop_timeout_is_a_latched_fault(caplog: pytest.LogCaptureFixture) -> No
         rig.script.wheel_speeds = (0.5, 0.5)  # the wheels never report stopped
         rig.run_until(lambda output: output.status.nav_state == NavState.LINEAR_STOP, limit=20)
         entered = rig.now
-        output = rig.run_until(lambda output: output.status.faults & Fault.STOP_TIMEOUT,
+        output = rig.run_until(lambda output: bool(output.status.faults & Fault.STOP_TIMEOUT),
                                limit=400)
         assert rig.now - entered == pytest.approx(rig.config.navigation.stop_timeout_s, abs=0.05)
         assert stopped(output) and not output.wheel.enable
