@@ -123,6 +123,10 @@ class NavigationConfig:
     intercept_update_ratio: float = setting(
         1.1, "Turn Mid: stored |b| follows a new |b| at least this many times larger",
         low=1.0, high=10.0)
+    intercept_update_max_jump: float = setting(
+        0.0, "Turn Mid: the stored |b| does not follow a |b| more than this above it (in one "
+        "cycle the turn moves centimetres: a jump of metres is another row, seen while the "
+        "tracked one flickered out), m; 0 = no limit (the document)", low=0.0, high=100.0)
     intercept_switch_ratio: float = setting(
         0.6, "Turn Mid: switch when |b| ≤ this share of the stored |b|", low=0.05, high=1.0)
     intercept_switch_min: float = setting(

@@ -309,7 +309,9 @@ class NavigationStateMachine:
         if navigation.intercept_switch_min <= magnitude <= navigation.intercept_switch_ratio * stored:
             return True
         if magnitude >= navigation.intercept_update_ratio * stored:
-            self._stored_intercept = magnitude
+            jump = navigation.intercept_update_max_jump
+            if jump <= 0.0 or stored <= 0.0 or magnitude - stored <= jump:
+                self._stored_intercept = magnitude
         return False
 
     def _steer(self, left: LineObservation, right: LineObservation, backward: bool) -> None:

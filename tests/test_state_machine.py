@@ -385,6 +385,16 @@ def test_intercept_lagging_maximum() -> None:
     assert feed_tracked(mid_harness("left", False), [3.0, 4.0, 2.4]) == NavState.LINEAR_STOP
 
 
+def test_intercept_jump_limit_ignores_another_row() -> None:
+    # Stored 2.0; the tracked row flickers out for a cycle and a farther row (|b| 7) is the
+    # nearest one seen: the document stores it and then "switches" on the tracked row's return.
+    assert feed_tracked(mid_harness("left", False), [7.0, 2.1]) == NavState.LINEAR_STOP
+    limited = mid_harness("left", False, intercept_update_max_jump=1.0)
+    assert feed_tracked(limited, [7.0, 2.1, 2.3, 2.6]) == NavState.LEFT_TURN_MID
+    # Growth within the limit is still followed, and the real crossing switches.
+    assert feed_tracked(limited, [3.0, 3.8, 2.2]) == NavState.LINEAR_STOP
+
+
 def test_missing_tracked_line_is_never_stored() -> None:
     harness = mid_harness("left", False)
     assert feed_tracked(harness, [None, None, 1.2]) == NavState.LINEAR_STOP

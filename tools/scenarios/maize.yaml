@@ -11,6 +11,9 @@ vehicle:
 navigation:
   single_line_distance: 0.375  # half the 0.75 m row spacing (default: half of 3 m)
   intercept_switch_min: 0.125  # the document's 0.5 m scaled by 0.75 / 3
+  # Turn Mid moves ~1 cm per cycle: a |b| jump above 0.4 m is another row (0.75 m apart),
+  # seen while the tracked row flickered out, and must not become the stored intercept.
+  intercept_update_max_jump: 0.4
   end_of_row_margin: 0.3  # above the 0.15 m plant spacing, scaled to the small body
   # Up to 10 plants missing at a row's end make it end early: the corridor ends when both
   # rows have ended, else the turn cuts through the longer row.

@@ -14,6 +14,9 @@ navigation:
   end_of_row_rule: all
   single_line_distance: 1.25  # half the 2.5 m row spacing
   intercept_switch_min: 0.42  # the document's 0.5 m scaled by 2.5 / 3
+  # Turn Mid moves ~1 cm per cycle: a |b| jump above 1 m is the next row out, seen while the
+  # tracked row flickered out, and must not become the stored intercept.
+  intercept_update_max_jump: 1.0
 field:
   rows: 6
   spacing: 2.5
