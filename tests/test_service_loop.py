@@ -112,16 +112,18 @@ def test_sustained_lateness_in_the_loop_raises_the_loop_fault() -> None:
 def test_stop_request_and_a_failing_cycle_both_end_with_speeds_zero_enable_zero() -> None:
     for failing in (False, True):
         with RuntimeRig() as rig:
-            loop: ServiceLoop
+            loops: list[ServiceLoop] = []
 
-            def hook(index: int, failing: bool = failing) -> None:
+            def hook(index: int, failing: bool = failing, loops: list[ServiceLoop] = loops
+                     ) -> None:
                 if index == 150:
                     if failing:
                         raise RuntimeError("a bug in a cycle")
-                    loop.request_stop()  # what SIGTERM does
+                    loops[0].request_stop()  # what SIGTERM does
 
             clock = PeerClock(rig, hook=hook)
             loop = ServiceLoop(rig.runtime, clock)
+            loops.append(loop)
             if failing:
                 with pytest.raises(RuntimeError):
                     loop.run()
@@ -129,7 +131,7 @@ def test_stop_request_and_a_failing_cycle_both_end_with_speeds_zero_enable_zero(
                 loop.run()
             rows = _decode(clock.collect())
         assert any(row[3] > 0.0 and row[2] for row in rows), "it was moving"
-        supervisor, _faults, enable, speed = rows[-1]
+        _supervisor, _faults, enable, speed = rows[-1]
         assert speed == 0.0 and not enable
 
 
