@@ -54,8 +54,6 @@ class RateKeeper:
         deadline = self._start + self._next_index * self.period
         self.clock.sleep_until(deadline)
         late = self.clock.now() - deadline
-        if late > self.max_lateness:
-            self.max_lateness = late  # the whole delay, skipped periods included
         if late >= self.period:
             skipped = int(late // self.period)
             self.overruns += skipped
