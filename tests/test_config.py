@@ -104,3 +104,78 @@ def test_check_config_command_exit_codes(tmp_path) -> None:
     assert refused.returncode == 2
     assert "loop.rate_hz" in refused.stderr
     assert "Traceback" not in refused.stderr
+
+
+# -- refused by `rowpilot run` before any bus is opened --------------------------------------
+RUN_REFUSALS = [
+    ("loop:\n  rate_hz: 5\n", "loop.rate_hz: 5.0 (float) is out of range (allowed 10.0 .. 1000.0)"),
+    ("bus:\n  bitrat: 500000\n", "bus.bitrat: unknown key"),
+    ("timeouts:\n  perception_s: fast\n", "timeouts.perception_s: expected a number, got 'fast'"),
+    ("loop:\n  rate_hz: [\n", "unreadable YAML at line"),
+    ("recorder:\n  backups: -1\n", "recorder.backups: -1 (int) is out of range"),
+]
+
+
+def _run_in_process(arguments: list[str]) -> int:
+    from firmware.cli import main
+
+    return main(arguments)
+
+
+@pytest.mark.parametrize(("text", "message"), RUN_REFUSALS)
+def test_run_refuses_a_bad_configuration_before_opening_the_bus(
+        tmp_path, capsys: pytest.CaptureFixture[str], text: str, message: str) -> None:
+    """Exit code 2, one stderr line naming the key path, and no frame on the configured bus
+    (a virtual channel this test listens on)."""
+    import can
+
+    channel = f"rowpilot-config-refusal-{tmp_path.name}"
+    path = tmp_path / "bad.yaml"
+    path.write_text(f"bus:\n  interface: virtual\n  channel: {channel}\n"
+                    "realtime:\n  freeze_gc: false\n" + text)
+    listener = can.Bus(interface="virtual", channel=channel, ignore_config=True)
+    try:
+        assert _run_in_process(["run", "--config", str(path), "--duration", "0.05"]) == 2
+        assert listener.recv(0.2) is None
+    finally:
+        listener.shutdown()
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines
+    assert lines[0].startswith("rowpilot run: ") and message in lines[0]
+    assert "Traceback" not in lines[0]
+
+
+def test_run_with_a_good_configuration_opens_the_bus_and_logs_version_and_hash(
+        tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The counterpart of the refusals: the same file without the bad key sends frames."""
+    import logging
+
+    import can
+
+    from firmware import __version__
+
+    channel = f"rowpilot-config-good-{tmp_path.name}"
+    path = tmp_path / "good.yaml"
+    path.write_text(f"bus:\n  interface: virtual\n  channel: {channel}\n"
+                    "realtime:\n  freeze_gc: false\n")
+    listener = can.Bus(interface="virtual", channel=channel, ignore_config=True)
+    try:
+        assert _run_in_process(["run", "--config", str(path), "--duration", "0.05"]) == 0
+        assert listener.recv(0.5) is not None
+    finally:
+        listener.shutdown()
+        logging.getLogger("rowpilot").propagate = True
+    output = capsys.readouterr().out
+    expected_hash = config_hash(load_config(path))
+    start_line = next(line for line in output.splitlines() if "starting" in line)
+    assert f"rowpilot {__version__} starting" in start_line
+    assert f"hash {expected_hash}" in start_line
+
+
+def test_version_option_prints_the_version() -> None:
+    from firmware import __version__
+
+    result = subprocess.run([sys.executable, "-m", "firmware.cli", "--version"],
+                            capture_output=True, text=True, check=False)
+    assert result.returncode == 0
+    assert result.stdout.strip() == f"rowpilot {__version__}"
