@@ -67,7 +67,7 @@ class NavigationStateMachine:
         "_begin_angle", "_below_since", "_corridor_limit", "_end_of_row_count",
         "_end_of_row_every", "_end_of_row_limit", "_entry_pending", "_entry_time",
         "_entry_wheel_sequence", "_fault", "_has_perception", "_initial_target",
-        "_last_now", "_lost", "_navigation",
+        "_last_now", "_lost", "_mid_confirmed", "_navigation",
         "_nothing_found_count", "_output", "_pass_left", "_pass_right", "_pending",
         "_perception_sequence", "_phase_angle", "_phase_distance", "_phase_time",
         "_resume_continues", "_resume_state", "_row_index", "_sense", "_state",
@@ -129,6 +129,7 @@ class NavigationStateMachine:
         self._phase_angle = 0.0
         self._phase_time = 0.0
         self._stored_intercept = 0.0
+        self._mid_confirmed = False
         self._pass_left = 0.0
         self._pass_right = 0.0
         self._write_output()
@@ -306,6 +307,15 @@ class NavigationStateMachine:
         navigation = self._navigation
         magnitude = abs(tracked.intercept)
         stored = self._stored_intercept
+        jump = navigation.intercept_update_max_jump
+        if jump > 0.0 and not self._mid_confirmed and stored > 0.0:
+            # The robot has not moved since entry: the first cycle only confirms the entry
+            # value. When the two differ by a jump, one is a farther row seen while the
+            # tracked one flickered out (a missing row never looks nearer): keep the smaller.
+            self._mid_confirmed = True
+            if abs(magnitude - stored) > jump:
+                self._stored_intercept = min(magnitude, stored)
+                return False
         if navigation.intercept_switch_min <= magnitude <= navigation.intercept_switch_ratio * stored:
             return True
         if magnitude >= navigation.intercept_update_ratio * stored:
@@ -405,6 +415,7 @@ class NavigationStateMachine:
             tracked = self._tracked_line(inputs.left, inputs.right)
             # No valid tracked line on entry: 0 makes the first valid one the stored value.
             self._stored_intercept = abs(tracked.intercept) if tracked.valid else 0.0
+            self._mid_confirmed = False
 
     def _write_output(self) -> None:
         output = self._output

@@ -26,9 +26,12 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 QUICK_SEEDS = {"seed": (1, 2, 3, 4, 5, 6, 7, 8), "vineyard": (7, 1, 2, 3), "maize": (3, 1, 2)}
 LONG_SEEDS = tuple(range(1, 21))
 
-# Not yet holding on every seed (see the bench report): vineyard loses rows where isolated
-# vines stand between gaps, maize clips plants in some turns.
-KNOWN_FAILING = {"vineyard", "maize"}
+# Not yet holding on every seed: maize seed 3 skips corridor 2 (row 1.5 m misses its first
+# ten plants, so from the headland its first plant is beyond the 2 m LiDAR range and Turn Mid
+# sees no row to cross: the intercept switch fires one row later); maize seed 1 touches one
+# plant. Vineyard holds on seeds 1-8.
+KNOWN_FAILING = {"maize": "maize: seed 3 skips corridor 2 (a row missing its first ten plants "
+                          "is out of LiDAR range from the headland turn); seed 1: one contact"}
 
 
 @cache
@@ -49,8 +52,8 @@ def assert_must_hold(metrics: BenchMetrics) -> None:
 def _cases(seeds: dict[str, tuple[int, ...]]) -> list[object]:
     cases: list[object] = []
     for name, numbers in seeds.items():
-        marks = [pytest.mark.xfail(reason=f"{name}: must-hold not met on every seed yet",
-                                   strict=False)] if name in KNOWN_FAILING else []
+        marks = [pytest.mark.xfail(reason=KNOWN_FAILING[name], strict=False)
+                 ] if name in KNOWN_FAILING else []
         cases.extend(pytest.param(name, seed, marks=marks, id=f"{name}-{seed}")
                      for seed in numbers)
     return cases

@@ -395,6 +395,16 @@ def test_intercept_jump_limit_ignores_another_row() -> None:
     assert feed_tracked(limited, [3.0, 3.8, 2.2]) == NavState.LINEAR_STOP
 
 
+def test_intercept_jump_limit_replaces_a_flickered_entry_value() -> None:
+    # Entry stored 2.0 (mid_harness); a first cycle far off (another row at entry) replaces
+    # it instead of switching; after that the rule is the document's.
+    limited = mid_harness("left", False, intercept_update_max_jump=1.0)
+    assert feed_tracked(limited, [0.6]) == NavState.LEFT_TURN_MID  # 0.6 stored, no switch
+    assert feed_tracked(limited, [1.0, 1.5]) == NavState.LEFT_TURN_MID
+    document = mid_harness("left", False)
+    assert feed_tracked(document, [0.6]) == NavState.LINEAR_STOP
+
+
 def test_missing_tracked_line_is_never_stored() -> None:
     harness = mid_harness("left", False)
     assert feed_tracked(harness, [None, None, 1.2]) == NavState.LINEAR_STOP
