@@ -9,7 +9,7 @@ import can
 import pytest
 from can.interfaces.virtual import VirtualBus
 
-from drivers.can_bus import open_bus
+from drivers.can_bus import BusPort, open_bus
 from drivers.virtual_bus import CopyingVirtualBus, open_copying_virtual_bus
 from firmware.config_schema import BusConfig
 from firmware.errors import BusError
@@ -105,7 +105,9 @@ def _filtered_receptions(receiver_factory: Callable[[BusConfig, tuple[int, ...]]
     try:
         sender.send(can.Message(arbitration_id=0x201, is_extended_id=False, data=[1]))
         sender.send(can.Message(arbitration_id=0x200, is_extended_id=False, data=[2]))
-        received = [receiver.recv(0.0) for _ in range(3)]
+        port = BusPort(lambda: receiver, accept_ids=(0x200,))
+        received = [port.receive(0.0) for _ in range(3)]
+        assert port.filtered_frames == 1
         return [None if message is None else message.arbitration_id for message in received]
     finally:
         sender.shutdown()
@@ -113,10 +115,11 @@ def _filtered_receptions(receiver_factory: Callable[[BusConfig, tuple[int, ...]]
 
 
 def test_filters_apply_as_on_virtual_bus() -> None:
-    # A filtered-out frame uses up a zero-timeout recv() (python-can's BusABC.recv) on both.
+    # Software-filtered buses are filtered by BusPort, so a foreign frame does not use up a
+    # zero-timeout receive (python-can's BusABC.recv would return None for it).
     copying = _filtered_receptions(lambda config, ids: open_copying_virtual_bus(config, ids))
     plain = _filtered_receptions(lambda config, ids: open_bus(config, ids))
-    assert copying == plain == [None, 0x200, None]
+    assert copying == plain == [0x200, None, None]
 
 
 def test_closed_bus_refuses() -> None:
