@@ -71,7 +71,9 @@ FAULT_CODE_CHOICES = {0: "NONE", 1: "OVERCURRENT", 2: "OVERTEMPERATURE", 4: "UND
 CONTROLLER_FAULT_CHOICES = {0: "NONE", 1: "PERCEPTION_TIMEOUT", 2: "PERCEPTION_FAULT",
                             4: "MOTOR_TIMEOUT", 8: "MOTOR_FAULT", 16: "STOP_TIMEOUT",
                             32: "LOOP_OVERRUN", 64: "BUS_ERROR", 128: "BAD_FRAMES",
-                            256: "OPERATOR_TIMEOUT"}
+                            256: "OPERATOR_TIMEOUT",
+                            # rowpilot's use of a spare bit of the 12-bit field (SPEC lists 1..256)
+                            512: "NAVIGATION_GIVE_UP"}
 
 
 MESSAGES: tuple[MessageContract, ...] = (
@@ -116,7 +118,7 @@ MESSAGES: tuple[MessageContract, ...] = (
         SignalContract("NavState", 12, 4, False, 1, 0, 0, 11, "", NAV_STATE_CHOICES),
         SignalContract("Supervisor", 16, 3, False, 1, 0, 0, 4, "", SUPERVISOR_CHOICES),
         SignalContract("Sense", 19, 1, False, 1, 0, 0, 1, "", SENSE_CHOICES),
-        SignalContract("Faults", 20, 12, False, 1, 0, 0, 511, "", CONTROLLER_FAULT_CHOICES),
+        SignalContract("Faults", 20, 12, False, 1, 0, 0, 1023, "", CONTROLLER_FAULT_CHOICES),
         SignalContract("RowIndex", 32, 8, False, 1, 0, 0, 255, ""),
         SignalContract("CycleLoad", 40, 8, False, 0.5, 0, 0, 127.5, "%"),
     )),

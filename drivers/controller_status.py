@@ -22,6 +22,8 @@ class ControllerStatusEncoder:
         self._supervisor = self.codec.index("Supervisor")
         self._sense = self.codec.index("Sense")
         self._faults = self.codec.index("Faults")
+        # Every bit the DBC defines (its range is the OR of all of them); no bit is dropped.
+        self._fault_mask = int(self.codec.maximums[self._faults])
         self._row_index = self.codec.index("RowIndex")
         self._cycle_load = self.codec.index("CycleLoad")
 
@@ -37,7 +39,7 @@ class ControllerStatusEncoder:
         values[self._nav_state] = nav_state
         values[self._supervisor] = supervisor
         values[self._sense] = 1.0 if sense < 0 else 0.0
-        values[self._faults] = faults & 0x1FF
+        values[self._faults] = faults & self._fault_mask
         values[self._row_index] = row_index
         values[self._cycle_load] = cycle_load_percent
         message = self._message
