@@ -55,7 +55,8 @@ def run_bench_command(arguments: argparse.Namespace) -> int:
 
         return run_peers_on_hub(scenario, arguments)
     name = arguments.field or arguments.scenario or "seed"
-    progress = None if arguments.quiet else _progress
+    # One line rewritten in place on a terminal; nothing in logs and pipes.
+    progress = None if arguments.quiet or not sys.stderr.isatty() else _progress
     result = run_bench(scenario, log_path=arguments.log, realtime=arguments.realtime,
                        progress=progress)
     if progress is not None:
