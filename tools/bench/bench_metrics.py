@@ -70,8 +70,9 @@ class MetricsRecorder:
 
     def update(self, robot: RobotModel, nav_state: int, faults: int) -> None:
         state = robot.state
-        self._contacts.update(robot.contacts(self.field))
-        clearance = robot.clearance(self.field)
+        touching, clearance = robot.body_gaps(self.field)  # = contacts(), clearance()
+        if touching:
+            self._contacts.update(touching)
         if clearance < self.metrics.min_clearance_m:
             self.metrics.min_clearance_m = clearance
         self._faults |= faults

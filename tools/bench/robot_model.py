@@ -18,6 +18,10 @@ from tools.bench.field import Field
 from tools.bench.scenario_schema import STREAM_PLANT, PlantConfig
 
 CLEARANCE_SEARCH_M = 5.0  # stems farther than this from the body do not count for clearance
+# body_gaps() keeps the stems whose gap was within 2·CANDIDATE_MOTION_M of the smallest (or
+# of 0) and reuses them while the body has moved at most CANDIDATE_MOTION_M.
+CANDIDATE_MOTION_M = 0.1
+CANDIDATE_TOLERANCE_M = 1e-9  # far above the rounding of a gap (≈ 1e-15 m)
 NOISE_BLOCK = 2048  # encoder noise values drawn at once (an even number: pairs)
 
 
@@ -53,6 +57,11 @@ class RobotModel:
         # contacts() and clearance() of one state share one computation.
         self._footprint_key: tuple[int, float, float, float] | None = None
         self._footprint: tuple[np.ndarray, np.ndarray] = (np.empty(0, np.intp), np.empty(0))
+        # body_gaps(): the candidate stems (index, x, y), the pose they were chosen at, the field.
+        self._candidates: list[tuple[int, float, float]] = []
+        self._candidate_pose = (math.nan, math.nan, math.nan)
+        self._candidate_field: Field | None = None
+        self._motion_arm = self._half_diagonal  # a body point's motion per radian of turn
         # Encoder noise drawn in blocks: the same stream as pairs drawn one at a time.
         self._noise: list[float] = []
         self._noise_next = 0
@@ -140,6 +149,76 @@ class RobotModel:
         self._footprint = nearby, np.hypot(outside_x, outside_y) - field.stem_radius
         self._footprint_key = key
         return self._footprint
+
+    def body_gaps(self, field: Field) -> tuple[list[int], float]:
+        """(``contacts``, ``clearance``) as lists and float, the same values, cheaper.
+
+        Exact by a bound: a rigid move of the body by at most δ per body point changes a
+        stem's gap by at most δ. At a refresh all gaps are computed (``_stem_gaps``) and
+        the stems within 2·Δ (Δ = ``CANDIDATE_MOTION_M``) of max(smallest gap, 0) kept; while
+        the body has moved less than Δ, every other stem has a gap above max(smallest, 0) + Δ,
+        so it is neither touching nor the nearest, and only the candidates are computed, with
+        the same float operations as ``_stem_gaps`` (a per-element result, whatever the set).
+        """
+        state = self.state
+        x, y, heading = state.x, state.y, state.heading
+        start_x, start_y, start_heading = self._candidate_pose
+        moved = (math.hypot(x - start_x, y - start_y)
+                 + self._motion_arm * abs(math.remainder(heading - start_heading, math.tau)))
+        if field is not self._candidate_field or not moved < CANDIDATE_MOTION_M:
+            return self._refresh_candidates(field)
+        cos_h, sin_h = math.cos(heading), math.sin(heading)
+        minus_sin = -sin_h
+        half_length, half_width = self._half_length, self._half_width
+        radius = field.stem_radius
+        touching: list[int] = []
+        smallest = math.inf
+        corners: list[tuple[int, float, float]] = []
+        for index, stem_x, stem_y in self._candidates:
+            dx = stem_x - x
+            dy = stem_y - y
+            outside_x = abs(cos_h * dx + sin_h * dy) - half_length
+            outside_y = abs(minus_sin * dx + cos_h * dy) - half_width
+            if outside_x > 0.0 and outside_y > 0.0:
+                corners.append((index, outside_x, outside_y))  # needs numpy's hypot
+                continue
+            # hypot(a, 0) is a exactly.
+            gap = (outside_x if outside_x > 0.0 else
+                   (outside_y if outside_y > 0.0 else 0.0)) - radius
+            if gap <= 0.0:
+                touching.append(index)
+            if gap < smallest:
+                smallest = gap
+        for index, outside_x, outside_y in corners:
+            # hypot ≥ the larger leg: only a corner stem that may matter gets computed.
+            if max(outside_x, outside_y) - radius > max(smallest, 0.0):
+                continue
+            gap = float(np.hypot(outside_x, outside_y)) - radius
+            if gap <= 0.0:
+                touching.append(index)
+            if gap < smallest:
+                smallest = gap
+        return touching, smallest
+
+    def _refresh_candidates(self, field: Field) -> tuple[list[int], float]:
+        state = self.state
+        nearby, gaps = self._stem_gaps(field)
+        self._candidate_field = None
+        if not gaps.size:
+            return [], math.inf
+        smallest = float(gaps.min())
+        floor = max(smallest, 0.0)
+        contacts = nearby[gaps <= 0.0].tolist()
+        # Candidates must stay inside the search radius of every pose they serve.
+        if floor + 3.0 * CANDIDATE_MOTION_M + field.stem_radius + 1e-6 < CLEARANCE_SEARCH_M:
+            chosen = np.flatnonzero(gaps <= floor + 2.0 * CANDIDATE_MOTION_M
+                                    + CANDIDATE_TOLERANCE_M)
+            indices = nearby[chosen]
+            self._candidates = list(zip(indices.tolist(), field.stem_x[indices].tolist(),
+                                        field.stem_y[indices].tolist(), strict=True))
+            self._candidate_pose = (state.x, state.y, state.heading)
+            self._candidate_field = field
+        return contacts, smallest
 
     def contacts(self, field: Field) -> set[int]:
         """Indices of the stems the body touches now (stem radius counted)."""
