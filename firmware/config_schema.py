@@ -108,6 +108,10 @@ class NavigationConfig:
     end_of_row_margin: float = setting(
         0.5, "end of row when a line end lies this far beyond the body end, m",
         low=0.0, high=10.0)
+    pass_line_max_distance: float = setting(
+        0.0, "FORWARD/BACKWARD: a valid line farther than this from the robot (perpendicular "
+        "distance) is not a row of the corridor, but a farther row seen through a gap in the "
+        "near one, and counts as missing, m; 0 = off (the document)", low=0.0, high=20.0)
     end_of_row_cycles: int = setting(
         2, "perception cycles in a row the end-of-row guard must hold", low=1, high=100)
     end_of_row_rule: str = setting(
@@ -131,6 +135,15 @@ class NavigationConfig:
         0.6, "Turn Mid: switch when |b| ≤ this share of the stored |b|", low=0.05, high=1.0)
     intercept_switch_min: float = setting(
         0.5, "Turn Mid: switch only when |b| ≥ this, m", low=0.0, high=20.0)
+    turn_mid_min_offset: float = setting(
+        0.0, "Turn Mid: the intercept switch counts only once odometry says the robot has "
+        "moved this far across the rows (distance × |sin θ| at entry): before the next row "
+        "is reached a drop of |b| is a noisy fit of a distant row, m; 0 = off (the document)",
+        low=0.0, high=20.0)
+    turn_mid_max_offset: float = setting(
+        0.0, "Turn Mid: switch at the latest once odometry says the robot has moved this far "
+        "across the rows: the crossed row may be beyond the LiDAR's reach (plants missing at "
+        "its end), m; 0 = off (the document)", low=0.0, high=20.0)
     turn_speed: float = setting(0.25, "wheel fraction during turns", low=0.01, high=1.0)
     stop_speed_threshold: float = setting(
         0.02, "stopped when both measured wheel speeds are below this, m/s",

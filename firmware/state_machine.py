@@ -23,6 +23,11 @@ operator sees a fault instead of a robot standing still in RUNNING. The first st
 START waits without limit (the operator is there). End of row
 (``navigation.end_of_row_rule``): ``any`` valid line ending fires the guard (the document),
 ``all`` only every valid line ending.
+
+Optional guards beyond the document (0 = off, the document's behaviour): a pass ignores a
+line farther than ``navigation.pass_line_max_distance`` (the next row out, seen through a gap
+in the near one); Turn Mid's intercept switch counts only after ``turn_mid_min_offset`` of
+odometry across the rows and fires at the latest after ``turn_mid_max_offset``.
 """
 
 from __future__ import annotations
@@ -67,7 +72,8 @@ class NavigationStateMachine:
         "_begin_angle", "_below_since", "_corridor_limit", "_end_of_row_count",
         "_end_of_row_every", "_end_of_row_limit", "_entry_pending", "_entry_time",
         "_entry_wheel_sequence", "_fault", "_has_perception", "_initial_target",
-        "_last_now", "_lost", "_mid_confirmed", "_navigation",
+        "_last_now", "_lost", "_mid_confirmed", "_mid_lateral_share", "_navigation",
+        "_no_line",
         "_nothing_found_count", "_output", "_pass_left", "_pass_right", "_pending",
         "_perception_sequence", "_phase_angle", "_phase_distance", "_phase_time",
         "_resume_continues", "_resume_state", "_row_index", "_sense", "_state",
@@ -84,6 +90,7 @@ class NavigationStateMachine:
         self._end_of_row_every = navigation.end_of_row_rule == "all"
         self._begin_angle = navigation.turn_begin_angle
         self._output = NavigationOutput()
+        self._no_line = LineObservation()  # stands in for a line a pass does not believe
         self.start(0)
 
     # ----------------------------------------------------------------- public interface
@@ -130,6 +137,7 @@ class NavigationStateMachine:
         self._phase_time = 0.0
         self._stored_intercept = 0.0
         self._mid_confirmed = False
+        self._mid_lateral_share = 0.0
         self._pass_left = 0.0
         self._pass_right = 0.0
         self._write_output()
@@ -235,6 +243,8 @@ class NavigationStateMachine:
                 else:
                     self._enter(target, inputs, now, continues=False)
         elif state in PASS_STATES:
+            left = self._corridor_row(left)
+            right = self._corridor_row(right)
             if left.valid or right.valid:
                 self._steer(left, right, backward=state == NavState.BACKWARD)
             if new_cycle:
@@ -263,7 +273,15 @@ class NavigationStateMachine:
                 if done:
                     self._stop_then(NavState.ANGULAR_STOP, _MID[self._turn_left], inputs, now)
         elif state in TURN_MID_STATES:
-            if new_cycle and self._intercept_switched(self._tracked_line(left, right)):
+            # Turn Mid moves straight: distance × |sin θ at entry| is the travel across the
+            # rows. Offsets (0 = off) bound where the intercept switch may fire: not before
+            # the next row can be reached (a noisy fit of a distant row), and at the latest
+            # when a row was crossed unseen (its first plants beyond the LiDAR's reach).
+            lateral = self._phase_distance * self._mid_lateral_share
+            navigation = self._navigation
+            switched = new_cycle and self._intercept_switched(self._tracked_line(left, right))
+            if (switched and lateral >= navigation.turn_mid_min_offset) \
+                    or 0.0 < navigation.turn_mid_max_offset <= lateral:
                 self._stop_then(NavState.LINEAR_STOP, _MERGE[self._turn_left], inputs, now)
         elif state in TURN_MERGE_STATES and new_cycle and (left.valid or right.valid):
             theta = geometry.heading(left, right)
@@ -323,6 +341,18 @@ class NavigationStateMachine:
             if jump <= 0.0 or stored <= 0.0 or magnitude - stored <= jump:
                 self._stored_intercept = magnitude
         return False
+
+    def _corridor_row(self, line: LineObservation) -> LineObservation:
+        """A pass believes a line only within ``pass_line_max_distance`` (0 = always).
+
+        With plants missing in the near row, the nearest line on that side is the next row
+        out: steering on it as a corridor row drives the robot into the missing one.
+        """
+        limit = self._navigation.pass_line_max_distance
+        if limit <= 0.0 or not line.valid:
+            return line
+        distance = abs(line.intercept) / math.sqrt(1.0 + line.slope * line.slope)
+        return line if distance <= limit else self._no_line
 
     def _steer(self, left: LineObservation, right: LineObservation, backward: bool) -> None:
         position = geometry.fuzzy_position(left, right, self._navigation.single_line_distance)
@@ -403,8 +433,10 @@ class NavigationStateMachine:
             self._sense = 1 if state == NavState.FORWARD else -1
             self._end_of_row_count = 0
             self._pass_left = self._pass_right = 0.0
-            if inputs.left.valid or inputs.right.valid:
-                self._steer(inputs.left, inputs.right, backward=state == NavState.BACKWARD)
+            left = self._corridor_row(inputs.left)
+            right = self._corridor_row(inputs.right)
+            if left.valid or right.valid:
+                self._steer(left, right, backward=state == NavState.BACKWARD)
         if continues or state in _NO_PHASE_STATES:
             return
         # A phase begins: give-up odometry restarts.
@@ -416,6 +448,9 @@ class NavigationStateMachine:
             # No valid tracked line on entry: 0 makes the first valid one the stored value.
             self._stored_intercept = abs(tracked.intercept) if tracked.valid else 0.0
             self._mid_confirmed = False
+            valid = inputs.left.valid or inputs.right.valid
+            theta = geometry.heading(inputs.left, inputs.right) if valid else self._begin_angle
+            self._mid_lateral_share = abs(math.sin(theta))
 
     def _write_output(self) -> None:
         output = self._output

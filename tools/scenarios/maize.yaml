@@ -19,6 +19,13 @@ navigation:
   # rows have ended, else the turn cuts through the longer row.
   end_of_row_rule: all
   turn_speed: 0.2  # gentler turns for the small robot between close rows
+  # Turn Mid switches 0.37-0.53 m across (odometry): a switch before 0.3 m is a noisy fit of
+  # a distant row; a row missing its first plants is out of LiDAR reach from the headland,
+  # so switch at the latest after 0.55 m (a row is 0.75 m).
+  turn_mid_min_offset: 0.3
+  turn_mid_max_offset: 0.55
+  # Beyond one spacing a line is the next row out, seen through a gap in the near row.
+  pass_line_max_distance: 0.75
 gate:
   max_acceleration: 1.0
 field:
