@@ -25,6 +25,7 @@ is a pure function of the points (a replayed cycle gives the same lines).
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -82,7 +83,9 @@ class LineFinder:
         self.max_gap = sensor.line_max_gap
         self.lone_gap = sensor.line_lone_stem_gap
         mount = 0.5 * (vehicle or VehicleConfig()).body_length + sensor.mount_offset
-        self._mounts = ((mount, 0.0), (-mount, math.pi))  # (x, facing) of front and rear
+        # x and facing of the front and rear LiDAR, shaped (sensors, 1, 1) for _seen_gaps.
+        self._mount_x = np.array([mount, -mount])[:, None, None]
+        self._mount_facing = np.array([0.0, math.pi])[:, None, None]
         self._min_range = sensor.min_range
         self._range = sensor.range
         self._half_fov = 0.5 * sensor.fov
@@ -91,6 +94,7 @@ class LineFinder:
         self._draws = rng.random((2, sensor.line_hypotheses))
         self._local = np.arange(sensor.line_hypotheses) % 2 == 0
         self._pair_cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._buffer_cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._across = np.zeros(2)  # reused direction buffers of the refit
         self._along = np.zeros(2)
 
@@ -103,23 +107,23 @@ class LineFinder:
         start = points[first]
         direction = points[second] - start
         length = np.hypot(direction[:, 0], direction[:, 1])
-        usable = length > 1e-6
-        length[~usable] = np.inf  # a degenerate pair gets a zero normal ...
+        degenerate = length <= 1e-6  # two returns at one spot (points are never NaN)
+        any_degenerate = bool(degenerate.any())
+        if any_degenerate:
+            length[degenerate] = np.inf  # a degenerate pair gets a zero normal ...
         # Hypothesis h as (nx, ny, c): point p is an inlier when |n·p − c| < threshold.
         hypotheses = np.empty((3, first.size), dtype=np.float32)
         np.divide(-direction[:, 1], length, out=hypotheses[0], casting="unsafe")
         np.divide(direction[:, 0], length, out=hypotheses[1], casting="unsafe")
         hypotheses[2] = hypotheses[0] * start[:, 0] + hypotheses[1] * start[:, 1]
-        hypotheses[2, ~usable] = np.inf  # ... and an unreachable offset: no inliers
-        augmented = np.empty((count, 3), dtype=np.float32)
+        if any_degenerate:
+            hypotheses[2, degenerate] = np.inf  # ... and an unreachable offset: no inliers
+        augmented, moments = self._buffers(count)
         augmented[:, :2] = points
-        augmented[:, 2] = -1.0
         residual = augmented @ hypotheses  # (N, H), float32 is plenty for a few cm
         np.abs(residual, out=residual)
         votes = np.less(residual, self.threshold, out=residual, casting="unsafe")  # 1 = inlier
         # Per-point moments: one product gives count, sums and second moments of a subset.
-        moments = np.empty((count, 6))
-        moments[:, 0] = 1.0
         moments[:, 1:3] = points
         np.multiply(points, points, out=moments[:, 3:5])
         np.multiply(points[:, 0], points[:, 1], out=moments[:, 5])
@@ -150,6 +154,17 @@ class LineFinder:
             counts -= members.astype(np.float32) @ votes
         left, right = _select(lines)
         return LineFinderResult(left, right, len(lines), count, tuple(lines))
+
+    def _buffers(self, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """Per-count work arrays with their constant column set: (x, y, −1) and moments."""
+        cached = self._buffer_cache.get(count)
+        if cached is None:
+            augmented = np.empty((count, 3), dtype=np.float32)
+            augmented[:, 2] = -1.0
+            moments = np.empty((count, 6))
+            moments[:, 0] = 1.0
+            cached = self._buffer_cache[count] = (augmented, moments)  # bounded as _pairs
+        return cached
 
     def _pairs(self, count: int) -> tuple[np.ndarray, np.ndarray]:
         cached = self._pair_cache.get(count)
@@ -182,24 +197,30 @@ class LineFinder:
         shift = centre_x * along_x + centre_y * along_y
         position = points[members] @ self._along - shift
         order = np.argsort(position, kind="stable")
-        ordered = position[order]
-        if ordered[-1] - ordered[0] < self.min_length:
+        # A row has a few dozen inliers: plain floats beat numpy calls on lists this short.
+        ordered = position[order].tolist()
+        low, high = ordered[0], ordered[-1]
+        if high - low < self.min_length:
             return None, members, CLUTTER
-        steps = np.diff(ordered)
+        steps = [after - before for before, after in itertools.pairwise(ordered)]
         # One near stem returns dozens of points; a row needs several separate stems.
-        if 1 + int(np.count_nonzero(steps > STEM_GAP)) < self.min_stems:
+        stem_gap = STEM_GAP
+        if 1 + sum(step > stem_gap for step in steps) < self.min_stems:
             return None, members, CLUTTER
-        breaks = np.flatnonzero(steps > self.max_gap)
-        if breaks.size:
+        max_gap = self.max_gap
+        breaks = [index for index, step in enumerate(steps) if step > max_gap]
+        if breaks:
             breaks = self._seen_gaps(ordered, breaks, shift, centre_x, centre_y,
                                      along_x, along_y)
-        if breaks.size:
+        if breaks:
             kept = self._row_runs(ordered, steps, breaks)
-            if not kept.any():
+            if not kept:
                 return None, members, SPARSE
-            if not kept.all():
+            if len(kept) <= len(breaks):  # some runs dropped (there are breaks + 1)
                 members_before = members
-                indices = np.flatnonzero(members)[order[kept]]
+                kept_order = order[kept[0][0]:kept[0][1]] if len(kept) == 1 else \
+                    np.concatenate([order[run_start:run_stop] for run_start, run_stop in kept])
+                indices = np.flatnonzero(members)[kept_order]
                 members = np.zeros_like(members)
                 members[indices] = True
                 if indices.size < self.min_inliers:
@@ -227,7 +248,7 @@ class LineFinder:
                 inliers = int(np.count_nonzero(members))
                 shift = centre_x * along_x + centre_y * along_y
                 position = points[members] @ self._along - shift
-        low, high = float(position.min()), float(position.max())
+                low, high = float(position.min()), float(position.max())
         ends = [(centre_x + along_x * low, centre_y + along_y * low),
                 (centre_x + along_x * high, centre_y + along_y * high)]
         ends.sort()
@@ -261,34 +282,35 @@ class LineFinder:
                 members = (distance < self.threshold) & remaining
         return members, centre_x, centre_y, along_x, along_y
 
-    def _seen_gaps(self, ordered: np.ndarray, breaks: np.ndarray, shift: float,
+    def _seen_gaps(self, ordered: list[float], breaks: list[int], shift: float,
                    centre_x: float, centre_y: float, along_x: float, along_y: float
-                   ) -> np.ndarray:
+                   ) -> list[int]:
         """The wide gaps whose stretch in view of a LiDAR is still wider than the limit."""
-        starts = ordered[breaks] + shift
-        widths = ordered[breaks + 1] + shift - starts
+        starts = np.array([ordered[index] + shift for index in breaks])
+        widths = np.array([ordered[index + 1] + shift for index in breaks]) - starts
         # Sample points inside each gap, (gaps, samples), on the line in the robot frame.
         offsets = starts[:, None] + widths[:, None] * self._fractions[None, :]
         sample_x = offsets * along_x + (centre_x - shift * along_x)
         sample_y = offsets * along_y + (centre_y - shift * along_y)
-        seen = np.zeros(sample_x.shape, dtype=bool)
-        for mount_x, facing in self._mounts:
-            dx = sample_x - mount_x
-            distance = np.hypot(dx, sample_y)
-            bearing = np.arctan2(sample_y, dx) - facing
-            bearing = np.abs(np.remainder(bearing + math.pi, math.tau) - math.pi)
-            seen |= ((distance >= self._min_range) & (distance <= self._range)
-                     & (bearing <= self._half_fov))
-        visible = widths * seen.mean(axis=1)
-        return breaks[visible > self.max_gap]
+        # Both LiDARs at once, (sensors, gaps, samples); elementwise the same operations.
+        dx = sample_x[None, :, :] - self._mount_x
+        distance = np.hypot(dx, sample_y[None, :, :])
+        bearing = np.arctan2(sample_y[None, :, :], dx) - self._mount_facing
+        bearing = np.abs(np.remainder(bearing + math.pi, math.tau) - math.pi)
+        seen = ((distance >= self._min_range) & (distance <= self._range)
+                & (bearing <= self._half_fov))
+        # The share of samples seen by either (a count over GAP_SAMPLES, as a mean).
+        visible = widths * (np.logical_or(seen[0], seen[1]).sum(axis=1) / GAP_SAMPLES)
+        return [index for index, wide in zip(breaks, (visible > self.max_gap).tolist(),
+                                             strict=True) if wide]
 
-    def _row_runs(self, ordered: np.ndarray, steps: np.ndarray, breaks: np.ndarray
-                  ) -> np.ndarray:
-        """Mask over ``ordered`` of the runs (split at ``breaks``) that are row-like."""
-        kept = np.zeros(ordered.size, dtype=bool)
-        starts = np.concatenate(([0], breaks + 1)).tolist()
-        stops = np.concatenate((breaks + 1, [ordered.size])).tolist()
-        run_stems = [1 + int(np.count_nonzero(steps[start:stop - 1] > STEM_GAP))
+    def _row_runs(self, ordered: list[float], steps: list[float], breaks: list[int]
+                  ) -> list[tuple[int, int]]:
+        """The runs (start, stop) over ``ordered``, split at ``breaks``, that are row-like."""
+        starts = [0] + [index + 1 for index in breaks]
+        stops = [index + 1 for index in breaks] + [len(ordered)]
+        stem_gap = STEM_GAP
+        run_stems = [1 + sum(step > stem_gap for step in steps[start:stop - 1])
                      for start, stop in zip(starts, stops, strict=True)]
         row_like = [count >= RUN_MIN_STEMS for count in run_stems]
         if self.lone_gap > 0.0 and any(row_like):
@@ -303,14 +325,15 @@ class LineFinder:
                     row_like[run] = abs(ordered[near] - ordered[far]) <= self.lone_gap
         stems = 0
         low, high = math.inf, -math.inf
+        kept = []
         for start, stop, count, keep in zip(starts, stops, run_stems, row_like, strict=True):
             if keep:
-                kept[start:stop] = True
+                kept.append((start, stop))
                 stems += count
                 low, high = min(low, ordered[start]), max(high, ordered[stop - 1])
         # The runs together must still make a row.
         if stems < self.min_stems or high - low < self.min_length:
-            kept[:] = False
+            return []
         return kept
 
 
