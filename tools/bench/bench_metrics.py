@@ -70,7 +70,8 @@ class MetricsRecorder:
 
     def update(self, robot: RobotModel, nav_state: int, faults: int) -> None:
         state = robot.state
-        touching, clearance = robot.body_gaps(self.field)  # = contacts(), clearance()
+        # = contacts(), clearance(); a pose that cannot lower the minimum is skipped.
+        touching, clearance = robot.body_gaps(self.field, self.metrics.min_clearance_m)
         if touching:
             self._contacts.update(touching)
         if clearance < self.metrics.min_clearance_m:

@@ -61,6 +61,7 @@ class RobotModel:
         self._candidates: list[tuple[int, float, float]] = []
         self._candidate_pose = (math.nan, math.nan, math.nan)
         self._candidate_field: Field | None = None
+        self._candidate_smallest = math.inf  # the smallest gap at that pose
         self._motion_arm = self._half_diagonal  # a body point's motion per radian of turn
         # Encoder noise drawn in blocks: the same stream as pairs drawn one at a time.
         self._noise: list[float] = []
@@ -150,8 +151,11 @@ class RobotModel:
         self._footprint_key = key
         return self._footprint
 
-    def body_gaps(self, field: Field) -> tuple[list[int], float]:
+    def body_gaps(self, field: Field, ceiling: float = math.inf) -> tuple[list[int], float]:
         """(``contacts``, ``clearance``) as lists and float, the same values, cheaper.
+
+        With ``ceiling``, a pose where provably no stem touches and the clearance is above
+        ``ceiling`` returns ``([], math.inf)`` at once (the caller keeps a running minimum).
 
         Exact by a bound: a rigid move of the body by at most δ per body point changes a
         stem's gap by at most δ. At a refresh all gaps are computed (``_stem_gaps``) and
@@ -165,7 +169,13 @@ class RobotModel:
         start_x, start_y, start_heading = self._candidate_pose
         moved = (math.hypot(x - start_x, y - start_y)
                  + self._motion_arm * abs(math.remainder(heading - start_heading, math.tau)))
-        if field is not self._candidate_field or not moved < CANDIDATE_MOTION_M:
+        if field is not self._candidate_field:
+            return self._refresh_candidates(field)
+        # Every gap is ≥ the smallest at the refresh − the motion, however far it moved
+        # (a stem beyond the search radius then had a gap above it, see _refresh_candidates).
+        if self._candidate_smallest - moved > max(ceiling, 0.0) + CANDIDATE_TOLERANCE_M:
+            return [], math.inf
+        if not moved < CANDIDATE_MOTION_M:
             return self._refresh_candidates(field)
         cos_h, sin_h = math.cos(heading), math.sin(heading)
         minus_sin = -sin_h
@@ -209,7 +219,8 @@ class RobotModel:
         smallest = float(gaps.min())
         floor = max(smallest, 0.0)
         contacts = nearby[gaps <= 0.0].tolist()
-        # Candidates must stay inside the search radius of every pose they serve.
+        # Candidates must stay inside the search radius of every pose they serve; then a
+        # stem beyond it has a gap above CLEARANCE_SEARCH_M − radius > smallest + 3Δ.
         if floor + 3.0 * CANDIDATE_MOTION_M + field.stem_radius + 1e-6 < CLEARANCE_SEARCH_M:
             chosen = np.flatnonzero(gaps <= floor + 2.0 * CANDIDATE_MOTION_M
                                     + CANDIDATE_TOLERANCE_M)
@@ -217,6 +228,7 @@ class RobotModel:
             self._candidates = list(zip(indices.tolist(), field.stem_x[indices].tolist(),
                                         field.stem_y[indices].tolist(), strict=True))
             self._candidate_pose = (state.x, state.y, state.heading)
+            self._candidate_smallest = smallest
             self._candidate_field = field
         return contacts, smallest
 
