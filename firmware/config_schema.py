@@ -111,7 +111,8 @@ class NavigationConfig:
     pass_line_max_distance: float = setting(
         0.0, "FORWARD/BACKWARD: a valid line farther than this from the robot (perpendicular "
         "distance) is not a row of the corridor, but a farther row seen through a gap in the "
-        "near one, and counts as missing, m; 0 = off (the document)", low=0.0, high=20.0)
+        "near one, and counts as missing; nor does Turn Mid store it on entry (the row just "
+        "left is a corridor row), m; 0 = off (the document)", low=0.0, high=20.0)
     end_of_row_cycles: int = setting(
         2, "perception cycles in a row the end-of-row guard must hold", low=1, high=100)
     end_of_row_rule: str = setting(

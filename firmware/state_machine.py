@@ -26,8 +26,9 @@ START waits without limit (the operator is there). End of row
 
 Optional guards beyond the document (0 = off, the document's behaviour): a pass ignores a
 line farther than ``navigation.pass_line_max_distance`` (the next row out, seen through a gap
-in the near one); Turn Mid's intercept switch counts only after ``turn_mid_min_offset`` of
-odometry across the rows and fires at the latest after ``turn_mid_max_offset``.
+in the near one), and Turn Mid does not store such a line on entry; Turn Mid's intercept
+switch counts only after ``turn_mid_min_offset`` of odometry across the rows and fires at the
+latest after ``turn_mid_max_offset``.
 """
 
 from __future__ import annotations
@@ -243,11 +244,12 @@ class NavigationStateMachine:
                 else:
                     self._enter(target, inputs, now, continues=False)
         elif state in PASS_STATES:
-            left = self._corridor_row(left)
-            right = self._corridor_row(right)
             if left.valid or right.valid:
                 self._steer(left, right, backward=state == NavState.BACKWARD)
             if new_cycle:
+                # A far row's end is not the corridor's end.
+                left = self._corridor_row(left)
+                right = self._corridor_row(right)
                 limit, every = self._end_of_row_limit, self._end_of_row_every
                 if state == NavState.FORWARD:
                     fired = geometry.end_of_row_forward(left, right, limit, every)
@@ -325,6 +327,8 @@ class NavigationStateMachine:
         navigation = self._navigation
         magnitude = abs(tracked.intercept)
         stored = self._stored_intercept
+        if stored <= 0.0 and not self._corridor_row(tracked).valid:
+            return False  # the first stored value is the row left, not one seen beyond it
         jump = navigation.intercept_update_max_jump
         if jump > 0.0 and not self._mid_confirmed and stored > 0.0:
             # The robot has not moved since entry: the first cycle only confirms the entry
@@ -343,10 +347,10 @@ class NavigationStateMachine:
         return False
 
     def _corridor_row(self, line: LineObservation) -> LineObservation:
-        """A pass believes a line only within ``pass_line_max_distance`` (0 = always).
+        """A line within ``pass_line_max_distance`` (0 = any), else a missing line.
 
         With plants missing in the near row, the nearest line on that side is the next row
-        out: steering on it as a corridor row drives the robot into the missing one.
+        out: taken as a corridor row it would steer the robot into the missing one.
         """
         limit = self._navigation.pass_line_max_distance
         if limit <= 0.0 or not line.valid:
@@ -355,7 +359,10 @@ class NavigationStateMachine:
         return line if distance <= limit else self._no_line
 
     def _steer(self, left: LineObservation, right: LineObservation, backward: bool) -> None:
-        position = geometry.fuzzy_position(left, right, self._navigation.single_line_distance)
+        # A far row says nothing of the robot's place in the corridor, but it is parallel to
+        # the corridor's rows: its slope still counts for the orientation.
+        position = geometry.fuzzy_position(self._corridor_row(left), self._corridor_row(right),
+                                           self._navigation.single_line_distance)
         orientation = geometry.fuzzy_orientation(left, right, backward)
         wheel_left, wheel_right = self._steering(position, orientation)
         self._pass_left = _finite_fraction(wheel_left)
@@ -433,10 +440,8 @@ class NavigationStateMachine:
             self._sense = 1 if state == NavState.FORWARD else -1
             self._end_of_row_count = 0
             self._pass_left = self._pass_right = 0.0
-            left = self._corridor_row(inputs.left)
-            right = self._corridor_row(inputs.right)
-            if left.valid or right.valid:
-                self._steer(left, right, backward=state == NavState.BACKWARD)
+            if inputs.left.valid or inputs.right.valid:
+                self._steer(inputs.left, inputs.right, backward=state == NavState.BACKWARD)
         if continues or state in _NO_PHASE_STATES:
             return
         # A phase begins: give-up odometry restarts.
@@ -444,8 +449,10 @@ class NavigationStateMachine:
         self._phase_angle = 0.0
         self._phase_time = 0.0
         if state in TURN_MID_STATES:
-            tracked = self._tracked_line(inputs.left, inputs.right)
-            # No valid tracked line on entry: 0 makes the first valid one the stored value.
+            # The row just left is a corridor row: a farther line (seen through a gap in it)
+            # is not stored. No valid tracked line on entry: 0 makes the first valid one the
+            # stored value.
+            tracked = self._corridor_row(self._tracked_line(inputs.left, inputs.right))
             self._stored_intercept = abs(tracked.intercept) if tracked.valid else 0.0
             self._mid_confirmed = False
             valid = inputs.left.valid or inputs.right.valid

@@ -26,12 +26,10 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 QUICK_SEEDS = {"seed": (1, 2, 3, 4, 5, 6, 7, 8), "vineyard": (7, 1, 2, 3), "maize": (3, 1, 2)}
 LONG_SEEDS = tuple(range(1, 21))
 
-# Not yet holding on every seed: maize seed 3 skips corridor 2 (row 1.5 m misses its first
-# ten plants, so from the headland its first plant is beyond the 2 m LiDAR range and Turn Mid
-# sees no row to cross: the intercept switch fires one row later); maize seed 1 touches one
-# plant. Vineyard holds on seeds 1-8.
-KNOWN_FAILING = {"maize": "maize: seed 3 skips corridor 2 (a row missing its first ten plants "
-                          "is out of LiDAR range from the headland turn); seed 1: one contact"}
+# Scenario name -> reason, for a scenario that does not hold on every seed yet (xfail).
+# Maize holds since its navigation guards (tools/scenarios/maize.yaml): a farther row seen
+# through a gap is no corridor row, and odometry bounds Turn Mid's intercept switch.
+KNOWN_FAILING: dict[str, str] = {}
 
 
 @cache

@@ -57,9 +57,10 @@ def test_pass_treats_a_line_beyond_the_limit_as_missing(backward: bool) -> None:
     else:
         harness.to_forward()
     _near_left_far_right(harness)
-    left, missing = harness.inputs.left, LineObservation()
+    left, right, missing = harness.inputs.left, harness.inputs.right, LineObservation()
+    # Position as if the far line were missing; its slope (rows are parallel) still counts.
     expected = (geometry.fuzzy_position(left, missing, 1.5),
-                geometry.fuzzy_orientation(left, missing, backward))
+                geometry.fuzzy_orientation(left, right, backward))
     assert steering.calls[-1] == pytest.approx(expected)
     assert expected[0] != pytest.approx(
         geometry.fuzzy_position(left, harness.inputs.right, 1.5))
@@ -79,19 +80,17 @@ def test_pass_line_limit_is_a_perpendicular_distance() -> None:
                                                 geometry.fuzzy_orientation(left, right, False)))
 
 
-def test_only_far_lines_keep_the_last_steering_and_no_row_end() -> None:
+def test_only_far_lines_steer_centred_on_their_slope_without_a_row_end() -> None:
     steering = RecordingSteering()
     harness = Harness(steering=steering, pass_line_max_distance=1.0, end_of_row_cycles=1)
     harness.lines(left=0.5, right=-0.5)
     harness.step()
     harness.settle()
     assert harness.state == NavState.FORWARD
-    calls = len(steering.calls)
-    harness.lines(first_x=-4.0, last_x=-END_LIMIT - 0.1, left=2.0, right=-2.0)  # far, ended
-    harness.step()
+    harness.lines(first_x=-4.0, last_x=-END_LIMIT - 0.1, heading=0.2, left=2.0, right=-2.0)
+    harness.step()  # far lines that have ended
     assert harness.state == NavState.FORWARD  # not nothing_found, not the end of the row
-    assert len(steering.calls) == calls
-    assert (harness.output.left, harness.output.right) == (steering.left, steering.right)
+    assert steering.calls[-1] == pytest.approx((0.0, -0.2))
 
 
 @pytest.mark.parametrize(("limit", "expected"), [
@@ -110,15 +109,16 @@ def test_end_of_row_ignores_a_far_line(limit: float, expected: NavState) -> None
 
 
 # --------------------------------------------------------------------------- Turn Mid offsets
-def _mid(side: str = "left", lines_at_entry: bool = True, **navigation: object) -> Harness:
-    """Turn Mid after a forward pass; entry heading BEGIN + 0.1, tracked |b| 2.0."""
+def _mid(side: str = "left", lines_at_entry: bool = True, entry: float = 2.0,
+         **navigation: object) -> Harness:
+    """Turn Mid after a forward pass; entry heading BEGIN + 0.1, tracked |b| ``entry``."""
     harness = Harness(turn_side=side, end_of_row_cycles=1, **navigation)
     harness.to_forward()
     harness.end_row_forward()
     harness.settle()
     sign = 1 if harness.state == NavState.LEFT_TURN_BEGIN else -1
-    harness.lines(first_x=-4.0, last_x=-1.0, heading=sign * (BEGIN + 0.1), left=2.0,
-                  right=-2.0)
+    harness.lines(first_x=-4.0, last_x=-1.0, heading=sign * (BEGIN + 0.1), left=entry,
+                  right=-entry)
     harness.step()
     if not lines_at_entry:
         harness.nothing()
@@ -208,4 +208,19 @@ def test_resumed_turn_mid_keeps_its_lateral_travel() -> None:
     harness.settle()
     assert harness.state == NavState.LEFT_TURN_MID
     _move(harness, needed - needed // 2 + 2)
+    assert harness.state == NavState.LINEAR_STOP
+
+
+def test_turn_mid_stores_no_far_line() -> None:
+    # Entry |b| 3.5 at BEGIN + 0.1 is 3.5·cos(BEGIN + 0.1) = 1.89 m away: beyond 1.6 m, a row
+    # seen through a gap in the one just left. Then a far 4.0, a near 1.4 and a drop to 0.8.
+    document = _mid(entry=3.5)
+    _tracked(document, 4.0)  # ≥ 1.1 · 3.5: stored
+    _tracked(document, 1.4)  # ≤ 0.6 · 4.0: the document switches against a far row's value
+    assert document.state == NavState.LINEAR_STOP
+    harness = _mid(entry=3.5, pass_line_max_distance=1.6)
+    for magnitude in (4.0, 1.4, 1.5):  # 4.0 far: not stored; 1.4 is; 1.5 < 1.1 · 1.4
+        _tracked(harness, magnitude)
+        assert harness.state == NavState.LEFT_TURN_MID
+    _tracked(harness, 0.8)  # ≤ 0.6 · 1.4
     assert harness.state == NavState.LINEAR_STOP
