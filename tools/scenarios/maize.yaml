@@ -24,7 +24,8 @@ navigation:
   # so switch at the latest after 0.55 m (a row is 0.75 m).
   turn_mid_min_offset: 0.3
   turn_mid_max_offset: 0.55
-  # Beyond one spacing a line is the next row out, seen through a gap in the near row.
+  # Beyond one spacing a line is the next row out, seen through a gap in the near row: no
+  # position from it in a pass, and Turn Mid does not store it.
   pass_line_max_distance: 0.75
 gate:
   max_acceleration: 1.0
