@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import IntEnum
 
 import can
 from cantools.database import Database
@@ -16,23 +15,12 @@ from drivers.message_state import MessageState
 OPERATOR_COMMAND_NAME = "OPERATOR_COMMAND"
 
 
-class OperatorCommand(IntEnum):
-    """The Command values of OPERATOR_COMMAND (VAL_ table of the DBC)."""
-
-    NONE = 0  # keep-alive
-    START = 1
-    PAUSE = 2
-    RESUME = 3
-    STOP = 4
-    ESTOP = 5
-    RESET = 6
-
-
 @dataclass(slots=True)
 class OperatorCommandRecord:
     """The last accepted OPERATOR_COMMAND; rewritten in place."""
 
-    command: int = OperatorCommand.NONE
+    # The Command value (DBC VAL_ table; firmware.supervisor.OperatorCommand names them).
+    command: int = 0
     row_count: int = 0  # corridors to drive; 0 = as configured
     receive_time: float = -math.inf
     sequence: int = 0  # accepted frames so far (keep-alives included)

@@ -11,13 +11,14 @@ from drivers.can_database import load_database
 from drivers.controller_status import ControllerStatusEncoder
 from drivers.message_state import RejectReason
 from drivers.motor_driver import MotorDriver
-from drivers.operator_link import OperatorCommand, OperatorLink
+from drivers.operator_link import OperatorLink
 from drivers.peer_encoders import (
     ControllerStatusDecoder,
     OperatorPeer,
     WheelCommandDecoder,
     WheelStatusPeer,
 )
+from firmware.supervisor import OperatorCommand
 
 WHEEL_STATUS = 0x210
 
