@@ -23,23 +23,20 @@ import numpy as np
 from drivers.can_bus import BusPort
 from drivers.can_database import load_database
 from drivers.candump_log import CandumpWriter
-from drivers.peer_encoders import ControllerStatusDecoder
 from drivers.virtual_bus import open_copying_virtual_bus
 from firmware.config_schema import BusConfig
 from firmware.nav_state import NavState
 from firmware.runtime import Runtime
 from firmware.supervisor import SupervisorState
-from tools.bench.bench_metrics import BenchMetrics, MetricsRecorder
+from tools.bench.bench_metrics import BenchMetrics
 from tools.bench.field import Field
-from tools.bench.motor_emulator import MotorEmulator
-from tools.bench.operator_emulator import OperatorEmulator
-from tools.bench.perception_emulator import PerceptionEmulator
-from tools.bench.robot_model import RobotModel
-from tools.bench.scenario_schema import ScenarioConfig, master_seed, runtime_config
+from tools.bench.scenario_schema import ScenarioConfig, runtime_config
+from tools.bench.simulated_world import build_world
 
 MICROSECONDS = 1_000_000
 WHEEL_STATUS_RATE_HZ = 100.0
 WHEEL_STATUS_PHASE_US = 5_000  # between control cycles, as an independent node would be
+BENCH_COMMAND_TIMEOUT_S = 0.1  # the motor driver's own command timeout (simulated time)
 END_LINGER_S = 1.0  # keep simulating after END or a latched fault to show the stop
 WHEEL_COMMAND_ID = 0x200
 CONTROLLER_STATUS_ID = 0x300
@@ -74,14 +71,6 @@ class BenchResult:
     scenario: ScenarioConfig
 
 
-def corridors_expected(scenario: ScenarioConfig) -> int:
-    if scenario.operator.row_count:
-        return scenario.operator.row_count
-    if scenario.navigation.corridors:
-        return scenario.navigation.corridors
-    return scenario.field.rows - 1
-
-
 class BenchRun:
     def __init__(self, scenario: ScenarioConfig, log_path: str | None = None,
                  realtime: bool = False,
@@ -89,7 +78,6 @@ class BenchRun:
         self.scenario = scenario
         self.realtime = realtime
         self.progress = progress
-        seed = master_seed(scenario)
         database = load_database()
         channel = f"rowpilot-bench-{next(_channel_numbers)}"
         config = runtime_config(scenario)
@@ -103,15 +91,9 @@ class BenchRun:
             bus_config.reopen_backoff_initial_s, bus_config.reopen_backoff_max_s)
         self.runtime = Runtime(config, self.port)
         self.peer_bus = open_copying_virtual_bus(bus_config, (), preserve_timestamps=True)
-        self.field = Field.generate(scenario.field)
-        self.robot = RobotModel(scenario.vehicle, scenario.plant, seed)
-        self.motor = MotorEmulator(database, self.robot)
-        self.perception = PerceptionEmulator(database, scenario, self.field, self.robot, seed)
-        expected = corridors_expected(scenario)
-        row_count = scenario.operator.row_count or (0 if scenario.navigation.corridors else expected)
-        self.operator = OperatorEmulator(database, scenario.operator, row_count)
-        self.status = ControllerStatusDecoder(database)
-        self.metrics = MetricsRecorder(scenario, self.field, expected)
+        world = build_world(scenario, database, BENCH_COMMAND_TIMEOUT_S)
+        (self.field, self.robot, self.motor, self.perception, self.operator, self.status,
+         self.metrics) = world
         self.trajectory = Trajectory()
         self.recorder = CandumpWriter(log_path, channel="vcan0") if log_path else None
         self.now = 0.0

@@ -27,12 +27,10 @@ import can
 from drivers.can_bus import open_bus
 from drivers.can_database import load_database
 from drivers.candump_log import CandumpWriter
-from drivers.peer_encoders import ControllerStatusDecoder
 from firmware.config_schema import BusConfig
 from firmware.errors import ConfigError
 from firmware.nav_state import NavState
 from firmware.supervisor import SupervisorState
-from tools.bench.bench_metrics import MetricsRecorder
 from tools.bench.bench_runner import (
     CONTROLLER_STATUS_ID,
     END_LINGER_S,
@@ -46,15 +44,10 @@ from tools.bench.bench_runner import (
     BenchResult,
     BenchRun,
     Trajectory,
-    corridors_expected,
     schedule_time_us,
 )
-from tools.bench.field import Field
-from tools.bench.motor_emulator import MotorEmulator
-from tools.bench.operator_emulator import OperatorEmulator
-from tools.bench.perception_emulator import PerceptionEmulator
-from tools.bench.robot_model import RobotModel
-from tools.bench.scenario_schema import ScenarioConfig, master_seed
+from tools.bench.scenario_schema import ScenarioConfig
+from tools.bench.simulated_world import build_world
 
 # Over TCP on a loaded computer a frame can be late by tens of milliseconds; the emulated
 # driver's own command timeout is therefore longer than in simulated time (still a real
@@ -77,17 +70,10 @@ class HubPeers:
                  ) -> None:
         self.scenario = scenario
         self.bus = bus
-        seed = master_seed(scenario)
         database = load_database()
-        self.field = Field.generate(scenario.field)
-        self.robot = RobotModel(scenario.vehicle, scenario.plant, seed)
-        self.motor = MotorEmulator(database, self.robot, HUB_COMMAND_TIMEOUT_S)
-        self.perception = PerceptionEmulator(database, scenario, self.field, self.robot, seed)
-        expected = corridors_expected(scenario)
-        row_count = scenario.operator.row_count or (0 if scenario.navigation.corridors else expected)
-        self.operator = OperatorEmulator(database, scenario.operator, row_count)
-        self.status = ControllerStatusDecoder(database)
-        self.metrics = MetricsRecorder(scenario, self.field, expected)
+        world = build_world(scenario, database, HUB_COMMAND_TIMEOUT_S)
+        (self.field, self.robot, self.motor, self.perception, self.operator, self.status,
+         self.metrics) = world
         self.trajectory = Trajectory()
         self.recorder = CandumpWriter(log_path, channel="vcan0") if log_path else None
         self.stop_requested = False
