@@ -88,3 +88,18 @@ def variables(system: ControlSystem) -> dict[str, Any]:
     found: dict[str, Any] = {item.label: item for item in system.antecedents}
     found.update({item.label: item for item in system.consequents})
     return found
+
+
+def simulate_points(config: FuzzyConfig, points: np.ndarray) -> np.ndarray:
+    """scikit-fuzzy's own outputs (left, right) point by point: the reference the compiled
+    table is checked and benchmarked against (its array mode fails on unused terms)."""
+    from skfuzzy import control
+
+    simulation = control.ControlSystemSimulation(build_control_system(config))
+    result = np.empty((len(points), 2))
+    for index, (position, orientation) in enumerate(points):
+        simulation.input["position"] = position
+        simulation.input["orientation"] = orientation
+        simulation.compute()
+        result[index] = simulation.output["left"], simulation.output["right"]
+    return result

@@ -7,12 +7,11 @@ import math
 import numpy as np
 import pytest
 from fuzzy_test_support import REFERENCE_POINTS, SMALL, default_table
-from skfuzzy import control
 
 from firmware.config_schema import FuzzyConfig
 from firmware.fuzzy_compiler import compile_table
 from firmware.fuzzy_controller import FuzzyController
-from firmware.fuzzy_design import build_control_system
+from firmware.fuzzy_design import simulate_points
 
 # scikit-fuzzy 0.5 calls np.maximum with a positional out argument.
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
@@ -22,24 +21,13 @@ pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 DOCUMENTED_GRID_DIFFERENCE = 0.112
 
 
-def _simulate(config: FuzzyConfig, points: np.ndarray) -> np.ndarray:
-    simulation = control.ControlSystemSimulation(build_control_system(config))
-    result = np.empty((len(points), 2))
-    for index, (position, orientation) in enumerate(points):
-        simulation.input["position"] = position
-        simulation.input["orientation"] = orientation
-        simulation.compute()
-        result[index] = simulation.output["left"], simulation.output["right"]
-    return result
-
-
 def test_table_nodes_equal_scikit_fuzzy_compute() -> None:
     table = compile_table(SMALL)
     generator = np.random.default_rng(7)
     rows = generator.integers(0, table.orientation_axis.size, 40)
     columns = generator.integers(0, table.position_axis.size, 40)
     points = np.column_stack([table.position_axis[columns], table.orientation_axis[rows]])
-    expected = _simulate(SMALL, points)
+    expected = simulate_points(SMALL, points)
     np.testing.assert_allclose(table.left[rows, columns], expected[:, 0], rtol=0, atol=1e-9)
     np.testing.assert_allclose(table.right[rows, columns], expected[:, 1], rtol=0, atol=1e-9)
 
@@ -49,7 +37,7 @@ def test_interpolated_controller_within_0_01_of_scikit_fuzzy() -> None:
     generator = np.random.default_rng(11)
     points = np.column_stack([generator.uniform(-1.0, 1.0, 150),
                               generator.uniform(-math.pi / 6, math.pi / 6, 150)])
-    expected = _simulate(FuzzyConfig(), points)
+    expected = simulate_points(FuzzyConfig(), points)
     actual = np.array([controller(float(p), float(o)) for p, o in points])
     assert np.max(np.abs(actual - expected)) <= 0.01
 
@@ -96,7 +84,7 @@ def test_other_term_counts_compile() -> None:
     table = compile_table(config)
     assert table.left.shape == (21, 21)
     points = np.array([[0.3, 0.1], [-0.7, -0.4]])
-    expected = _simulate(config, points)
+    expected = simulate_points(config, points)
     controller = FuzzyController(table)
     actual = np.array([controller(*point) for point in points])
     assert np.max(np.abs(actual - expected)) < 0.03

@@ -53,20 +53,10 @@ def random_inputs(config: FuzzyConfig, count: int, seed: int) -> np.ndarray:
 
 
 def simulate(config: FuzzyConfig, points: np.ndarray) -> np.ndarray:
-    """scikit-fuzzy outputs point by point (its array mode fails on terms no rule uses)."""
-    from skfuzzy import control
-
-    from firmware.fuzzy_design import build_control_system
+    from firmware.fuzzy_design import simulate_points
 
     warnings.simplefilter("ignore", DeprecationWarning)  # skfuzzy's np.maximum(a, b, out)
-    simulation = control.ControlSystemSimulation(build_control_system(config))
-    result = np.empty((len(points), 2))
-    for index, (position, orientation) in enumerate(points):
-        simulation.input["position"] = position
-        simulation.input["orientation"] = orientation
-        simulation.compute()
-        result[index] = simulation.output["left"], simulation.output["right"]
-    return result
+    return simulate_points(config, points)
 
 
 def simulate_parallel(config: FuzzyConfig, points: np.ndarray, workers: int) -> np.ndarray:
