@@ -113,6 +113,11 @@ class NavigationConfig:
         "distance) is not a row of the corridor, but a farther row seen through a gap in the "
         "near one, and counts as missing; nor does Turn Mid store it on entry (the row just "
         "left is a corridor row), m; 0 = off (the document)", low=0.0, high=20.0)
+    end_of_row_max_jump: float = setting(
+        0.0, "FORWARD/BACKWARD: a row end that jumps more than this towards 'ended' beyond its "
+        "dead-reckoned place (last trusted end moved back by the odometry since) is a stem "
+        "hidden beside the body; the guard uses the dead-reckoned end for at most the jump's "
+        "length of travel, m; 0 = off (the document)", low=0.0, high=20.0)
     end_of_row_cycles: int = setting(
         2, "perception cycles in a row the end-of-row guard must hold", low=1, high=100)
     end_of_row_rule: str = setting(
@@ -123,6 +128,11 @@ class NavigationConfig:
         choices=("any", "all"))
     turn_begin_angle: float = setting(math.pi / 3.5, "Turn Begin rotates until |θ| ≥ this, rad",
                                       low=0.05, high=math.pi / 2)
+    turn_begin_min_rotation: float = setting(
+        0.0, "Turn Begin: θ from the lines ends the rotation only after wheel odometry has "
+        "rotated at least this share of turn_begin_angle (in the headland one cycle's line "
+        "joining stems of two rows seen end-on can give a steep slope and a false θ); "
+        "0 = off (the document)", low=0.0, high=1.0)
     turn_merge_angle: float = setting(math.pi / 6.0, "Turn Merge rotates until |θ| ≥ this, rad",
                                       low=0.05, high=math.pi / 2)
     intercept_update_ratio: float = setting(

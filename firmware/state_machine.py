@@ -28,7 +28,9 @@ Optional guards beyond the document (0 = off, the document's behaviour): a pass 
 line farther than ``navigation.pass_line_max_distance`` (the next row out, seen through a gap
 in the near one), and Turn Mid does not store such a line on entry; Turn Mid's intercept
 switch counts only after ``turn_mid_min_offset`` of odometry across the rows and fires at the
-latest after ``turn_mid_max_offset``.
+latest after ``turn_mid_max_offset``. A pass dead-reckons a row end that jumps more than
+``end_of_row_max_jump`` towards "ended" (``RowEndTracker``: a post hidden beside the body), and
+Turn Begin trusts θ only after ``turn_begin_min_rotation`` × the angle of wheel odometry.
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ from firmware.nav_state import (
     motion_of,
 )
 from firmware.navigation_inputs import LineObservation, NavigationInputs, NavigationOutput
+from firmware.row_end_tracker import RowEndTracker
 
 Steering = Callable[[float, float], tuple[float, float]]
 
@@ -70,8 +73,9 @@ def _finite_fraction(value: float) -> float:
 
 class NavigationStateMachine:
     __slots__ = (
-        "_begin_angle", "_below_since", "_corridor_limit", "_end_of_row_count",
-        "_end_of_row_every", "_end_of_row_limit", "_entry_pending", "_entry_time",
+        "_begin_angle", "_below_since", "_corridor_limit", "_end_left", "_end_of_row_count",
+        "_end_of_row_every", "_end_of_row_limit", "_end_right",
+        "_end_scratch_left", "_end_scratch_right", "_entry_pending", "_entry_time",
         "_entry_wheel_sequence", "_fault", "_has_perception", "_initial_target",
         "_last_now", "_lost", "_mid_confirmed", "_mid_lateral_share", "_navigation",
         "_no_line",
@@ -92,6 +96,11 @@ class NavigationStateMachine:
         self._begin_angle = navigation.turn_begin_angle
         self._output = NavigationOutput()
         self._no_line = LineObservation()  # stands in for a line a pass does not believe
+        # Dead-reckoned row ends (end_of_row_max_jump) and the lines the guard reads them in.
+        self._end_left = RowEndTracker(navigation.end_of_row_max_jump)
+        self._end_right = RowEndTracker(navigation.end_of_row_max_jump)
+        self._end_scratch_left = LineObservation()
+        self._end_scratch_right = LineObservation()
         self.start(0)
 
     # ----------------------------------------------------------------- public interface
@@ -248,8 +257,10 @@ class NavigationStateMachine:
                 self._steer(left, right, backward=state == NavState.BACKWARD)
             if new_cycle:
                 # A far row's end is not the corridor's end.
-                left = self._corridor_row(left)
-                right = self._corridor_row(right)
+                left = self._tracked_end(self._corridor_row(left), self._end_left,
+                                         self._end_scratch_left)
+                right = self._tracked_end(self._corridor_row(right), self._end_right,
+                                          self._end_scratch_right)
                 limit, every = self._end_of_row_limit, self._end_of_row_every
                 if state == NavState.FORWARD:
                     fired = geometry.end_of_row_forward(left, right, limit, every)
@@ -268,7 +279,11 @@ class NavigationStateMachine:
             if self._stopped:
                 self._enter(self._pending, inputs, now, continues=False)
         elif state in TURN_BEGIN_STATES:
-            if new_cycle and (left.valid or right.valid):
+            # A line joining stems of two rows seen end-on gives a false θ for a cycle:
+            # trust θ only after odometry has rotated a share of the angle (0 = always).
+            rotated = self._phase_angle >= self._navigation.turn_begin_min_rotation \
+                * self._begin_angle
+            if new_cycle and rotated and (left.valid or right.valid):
                 theta = geometry.heading(left, right)
                 done = theta >= self._begin_angle if self._turn_left \
                     else theta <= -self._begin_angle
@@ -358,6 +373,29 @@ class NavigationStateMachine:
         distance = abs(line.intercept) / math.sqrt(1.0 + line.slope * line.slope)
         return line if distance <= limit else self._no_line
 
+    def _tracked_end(self, line: LineObservation, tracker: RowEndTracker,
+                     scratch: LineObservation) -> LineObservation:
+        """``line`` with its row end as ``tracker`` believes it (end_of_row_max_jump)."""
+        if self._navigation.end_of_row_max_jump <= 0.0 or not line.valid:
+            return line
+        forward = self._sense > 0
+        measured = line.last_x if forward else line.first_x
+        end = tracker.update(measured, self._phase_distance, self._sense)
+        if not tracker.holding:
+            return line
+        scratch.valid = True
+        scratch.first_x = line.first_x
+        scratch.first_y = line.first_y
+        scratch.last_x = line.last_x
+        scratch.last_y = line.last_y
+        scratch.slope = line.slope
+        scratch.intercept = line.intercept
+        if forward:
+            scratch.last_x = end
+        else:
+            scratch.first_x = end
+        return scratch
+
     def _steer(self, left: LineObservation, right: LineObservation, backward: bool) -> None:
         # A far row says nothing of the robot's place in the corridor, but it is parallel to
         # the corridor's rows: its slope still counts for the orientation.
@@ -439,6 +477,8 @@ class NavigationStateMachine:
         if state in PASS_STATES:
             self._sense = 1 if state == NavState.FORWARD else -1
             self._end_of_row_count = 0
+            self._end_left.reset()
+            self._end_right.reset()
             self._pass_left = self._pass_right = 0.0
             if inputs.left.valid or inputs.right.valid:
                 self._steer(inputs.left, inputs.right, backward=state == NavState.BACKWARD)

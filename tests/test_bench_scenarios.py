@@ -31,11 +31,8 @@ LONG_SEEDS = tuple(range(1, 21))
 # through a gap is no corridor row, and odometry bounds Turn Mid's intercept switch.
 KNOWN_FAILING: dict[str, str] = {}
 # (scenario, seed) -> reason, for single seeds of the 20-seed run that still fail.
-KNOWN_FAILING_SEEDS: dict[tuple[str, int], str] = {
-    ("vineyard", 10): "both rows of corridor 3 miss the vine after their end posts; a post "
-    "hidden beside the body makes the row end jump 2 m, the end of row fires early and Turn "
-    "Mid switches back into corridor 3 (docs/perf/bench-scenarios.md)",
-}
+# Vineyard seed 10 holds since end_of_row_max_jump and turn_begin_min_rotation.
+KNOWN_FAILING_SEEDS: dict[tuple[str, int], str] = {}
 
 
 @cache

@@ -12,6 +12,12 @@ navigation:
   # A missing vine next to an end post hides the row's end from the LiDARs (the post stands
   # beside the body): the corridor ends when both rows have ended, not one.
   end_of_row_rule: all
+  # A post hidden beside the body makes the measured row end jump ~2.3 m in one cycle (the next
+  # vine seen is 2 m past it when the vine next to the post is missing): dead-reckon instead.
+  end_of_row_max_jump: 1.0
+  # In the headland a line joining vines of two rows seen end-on can give a false θ for one
+  # cycle (seed 10: −61° after 13° of rotation): trust θ only after half the angle by odometry.
+  turn_begin_min_rotation: 0.5
   single_line_distance: 1.25  # half the 2.5 m row spacing
   intercept_switch_min: 0.42  # the document's 0.5 m scaled by 2.5 / 3
   # Turn Mid moves ~1 cm per cycle: a |b| jump above 1 m is the next row out, seen while the
