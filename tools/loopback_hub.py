@@ -188,9 +188,11 @@ class LoopbackHub:
             client.channel = command.split()[1]
             client.send_text("< ok >")
         elif word == "rawmode" and client.channel is not None:
-            with client.send_lock:  # no frame may slip in before the client reads its ok
-                client.connection.sendall(b"< ok >")
+            # Raw mode is on before the ok leaves: a client that has read its ok must get
+            # every frame sent after that. The lock keeps any frame behind the ok.
+            with client.send_lock:
                 client.raw_mode = True
+                client.connection.sendall(b"< ok >")
         elif word in ("send", "sendtime") and client.raw_mode:
             try:
                 frame_id_text, timestamp, data = parse_send(command)
