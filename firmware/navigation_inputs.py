@@ -8,8 +8,22 @@ allocates per cycle.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Protocol
 
 from firmware.nav_state import Motion, NavigationFault, NavState
+
+
+class LineRecord(Protocol):
+    """Any line record with these fields (drivers.perception_board.LineModel among them)."""
+
+    valid: bool
+    first_x: float
+    first_y: float
+    last_x: float
+    last_y: float
+    slope: float
+    intercept: float
+
 
 # SPEC §1: a line whose LastX − FirstX is below this is degenerate and not valid.
 MIN_LINE_EXTENT_X = 0.1
@@ -45,6 +59,16 @@ class LineObservation:
         self.intercept = first_y - self.slope * first_x
         self.valid = True
         return True
+
+    def copy_from(self, source: LineRecord) -> None:
+        """Take every field of another line record (the drivers' snapshot, a scratch copy)."""
+        self.valid = source.valid
+        self.first_x = source.first_x
+        self.first_y = source.first_y
+        self.last_x = source.last_x
+        self.last_y = source.last_y
+        self.slope = source.slope
+        self.intercept = source.intercept
 
     def clear(self) -> None:
         self.valid = False

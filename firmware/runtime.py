@@ -22,11 +22,11 @@ from drivers.candump_log import CandumpWriter
 from drivers.controller_status import ControllerStatusEncoder
 from drivers.motor_driver import MotorDriver
 from drivers.operator_link import OperatorLink
-from drivers.perception_board import LineModel, PerceptionBoard
+from drivers.perception_board import PerceptionBoard
 from firmware.config_schema import RuntimeConfig
 from firmware.fault_monitor import Fault, FaultInputs, FaultMonitor
 from firmware.nav_state import NavigationFault, NavState
-from firmware.navigation_inputs import LineObservation, NavigationInputs
+from firmware.navigation_inputs import NavigationInputs
 from firmware.safety_gate import GateOutput, SafetyGate
 from firmware.state_machine import NavigationStateMachine
 from firmware.supervisor import CoreAction, OperatorCommand, Supervisor, SupervisorState
@@ -76,16 +76,6 @@ class CycleTiming:
 
     lagging: bool = False
     cycle_load: float = 0.0  # share of the period the previous cycle used
-
-
-def _copy_line(target: LineObservation, source: LineModel) -> None:
-    target.valid = source.valid
-    target.first_x = source.first_x
-    target.first_y = source.first_y
-    target.last_x = source.last_x
-    target.last_y = source.last_y
-    target.slope = source.slope
-    target.intercept = source.intercept
 
 
 class Runtime:
@@ -284,8 +274,8 @@ class Runtime:
         inputs = self.inputs
         if snapshot.sequence != self._perception_sequence:
             self._perception_sequence = snapshot.sequence
-            _copy_line(inputs.left, snapshot.left)
-            _copy_line(inputs.right, snapshot.right)
+            inputs.left.copy_from(snapshot.left)
+            inputs.right.copy_from(snapshot.right)
             inputs.perception_sequence = snapshot.sequence
         feedback = self.motor.feedback
         if feedback.sequence != self._motor_sequence:

@@ -383,13 +383,7 @@ class NavigationStateMachine:
         end = tracker.update(measured, self._phase_distance, self._sense)
         if not tracker.holding:
             return line
-        scratch.valid = True
-        scratch.first_x = line.first_x
-        scratch.first_y = line.first_y
-        scratch.last_x = line.last_x
-        scratch.last_y = line.last_y
-        scratch.slope = line.slope
-        scratch.intercept = line.intercept
+        scratch.copy_from(line)
         if forward:
             scratch.last_x = end
         else:
