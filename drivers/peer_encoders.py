@@ -148,17 +148,16 @@ class ControllerStatusRecord:
     sequence: int = 0
 
 
-class WheelCommandDecoder:
-    """The motor driver's view of WHEEL_COMMAND, validated like every other frame."""
+class _ValidatingDecoder:
+    """Validates one message like every other received frame, then lets the subclass read
+    the decoded values into its record; counter, receive time and sequence are common."""
 
-    def __init__(self, database: Database) -> None:
-        self.codec = MessageCodec(database.get_message_by_name("WHEEL_COMMAND"))
+    record: WheelCommandRecord | ControllerStatusRecord
+
+    def __init__(self, database: Database, name: str) -> None:
+        self.codec = MessageCodec(database.get_message_by_name(name))
         self.state: MessageState = state_for(self.codec)
-        self.record = WheelCommandRecord()
         self._scratch = self.codec.new_values()
-        self._enable = self.codec.index("Enable")
-        self._left = self.codec.index("LeftSpeed")
-        self._right = self.codec.index("RightSpeed")
 
     def handle(self, message: can.Message) -> bool:
         if message.arbitration_id != self.codec.frame_id:
@@ -166,34 +165,45 @@ class WheelCommandDecoder:
         values = self._scratch
         if not receive_frame(self.codec, self.state, message, values):
             return False
+        self._read(values)
         record = self.record
-        record.enable = values[self._enable] != 0.0
-        record.left_speed = values[self._left]
-        record.right_speed = values[self._right]
         record.counter = message.data[1] & 0x0F
         record.receive_time = message.timestamp
         record.sequence += 1
         return True
 
+    def _read(self, values: list[float]) -> None:
+        raise NotImplementedError
 
-class ControllerStatusDecoder:
+
+class WheelCommandDecoder(_ValidatingDecoder):
+    """The motor driver's view of WHEEL_COMMAND, validated like every other frame."""
+
+    def __init__(self, database: Database) -> None:
+        super().__init__(database, "WHEEL_COMMAND")
+        self.record: WheelCommandRecord = WheelCommandRecord()
+        self._enable = self.codec.index("Enable")
+        self._left = self.codec.index("LeftSpeed")
+        self._right = self.codec.index("RightSpeed")
+
+    def _read(self, values: list[float]) -> None:
+        record = self.record
+        record.enable = values[self._enable] != 0.0
+        record.left_speed = values[self._left]
+        record.right_speed = values[self._right]
+
+
+class ControllerStatusDecoder(_ValidatingDecoder):
     """A listener's view of CONTROLLER_STATUS, validated like every other frame."""
 
     def __init__(self, database: Database) -> None:
-        self.codec = MessageCodec(database.get_message_by_name("CONTROLLER_STATUS"))
-        self.state: MessageState = state_for(self.codec)
-        self.record = ControllerStatusRecord()
-        self._scratch = self.codec.new_values()
+        super().__init__(database, "CONTROLLER_STATUS")
+        self.record: ControllerStatusRecord = ControllerStatusRecord()
         index = self.codec.index
         self._indices = (index("NavState"), index("Supervisor"), index("Sense"),
                          index("Faults"), index("RowIndex"), index("CycleLoad"))
 
-    def handle(self, message: can.Message) -> bool:
-        if message.arbitration_id != self.codec.frame_id:
-            return False
-        values = self._scratch
-        if not receive_frame(self.codec, self.state, message, values):
-            return False
+    def _read(self, values: list[float]) -> None:
         nav_state, supervisor, sense, faults, row_index, cycle_load = self._indices
         record = self.record
         record.nav_state = int(values[nav_state])
@@ -202,7 +212,3 @@ class ControllerStatusDecoder:
         record.faults = int(values[faults])
         record.row_index = int(values[row_index])
         record.cycle_load_percent = values[cycle_load]
-        record.counter = message.data[1] & 0x0F
-        record.receive_time = message.timestamp
-        record.sequence += 1
-        return True
