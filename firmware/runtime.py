@@ -39,6 +39,9 @@ Steering = Callable[[float, float], tuple[float, float]]
 class FramePort(Protocol):
     """Where frames come from and go to: a ``drivers.can_bus.BusPort`` or a replay sink."""
 
+    send_failures: int  # counted, never raised: they feed the bus-error fault
+    error_frames: int
+
     def receive(self, timeout: float) -> can.Message | None: ...
 
     def send(self, message: can.Message) -> bool: ...
@@ -245,8 +248,7 @@ class Runtime:
         inputs.operator_age = now - self.operator.command.receive_time
         inputs.loop_lagging = self.timing.lagging
         inputs.rejected_frames_total = self.rejected_frames
-        inputs.bus_errors_total = getattr(self.port, "send_failures", 0) + getattr(
-            self.port, "error_frames", 0)
+        inputs.bus_errors_total = self.port.send_failures + self.port.error_frames
         faults = self.faults.update(inputs, now)
         if self.faults.raised:
             log.warning("fault raised: %s", _fault_names(self.faults.raised))
