@@ -1,0 +1,1 @@
+"""The performance suite (`rowpilot perf`): every figure as a ratio against its anchor."""

@@ -1,0 +1,2 @@
+"""Reliability under bad input and faults: frame and configuration fuzzing, fault injection,
+signals and soak (figures in docs/RELIABILITY.md)."""
