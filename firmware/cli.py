@@ -61,6 +61,12 @@ def _replay_command(arguments: argparse.Namespace) -> int:
     return run_replay_command(arguments)
 
 
+def _perf_command(arguments: argparse.Namespace) -> int:
+    from tools.perf.perf_command import run_perf_command
+
+    return run_perf_command(arguments)
+
+
 def _fuzzy_surface_command(arguments: argparse.Namespace) -> int:
     from firmware.config_loader import load_config
     from firmware.config_schema import RuntimeConfig
@@ -116,6 +122,12 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--hub", metavar="HOST:PORT", help="play onto the loopback hub")
     replay.add_argument("--quiet", action="store_true", help="no progress line")
     replay.set_defaults(handler=_replay_command)
+
+    perf = commands.add_parser("perf", help="the performance suite (figures vs their anchors)")
+    from tools.perf.perf_command import add_arguments as add_perf_arguments
+
+    add_perf_arguments(perf)
+    perf.set_defaults(handler=_perf_command)
 
     config = commands.add_parser("config", help="print the default configuration")
     config.add_argument("--defaults", action="store_true", help="print every key with its default")
