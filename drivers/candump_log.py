@@ -14,6 +14,7 @@ from typing import TextIO
 import can
 
 _HEX = [f"{value:02X}" for value in range(256)]
+CAN_ERROR_FLAG = 0x20000000  # linux/can.h CAN_ERR_FLAG: candump writes it into the ID
 
 
 def format_frame(message: can.Message, channel: str, time_offset: float = 0.0) -> str:
@@ -22,11 +23,14 @@ def format_frame(message: can.Message, channel: str, time_offset: float = 0.0) -
     ``time_offset`` is added to the frame's timestamp: the service stamps frames on the
     monotonic clock and logs them on the wall clock, as candump does.
     """
-    if message.is_extended_id:
+    if message.is_error_frame:
+        # as candump: the error class with CAN_ERR_FLAG, so a reader never takes it for data
+        identifier = f"{CAN_ERROR_FLAG | (message.arbitration_id & 0x1FFFFFFF):08X}"
+    elif message.is_extended_id:
         identifier = f"{message.arbitration_id:08X}"
     else:
         identifier = f"{message.arbitration_id:03X}"
-    if message.is_remote_frame:
+    if message.is_remote_frame and not message.is_error_frame:
         body = "R"
     else:
         data = "".join([_HEX[value] for value in message.data[: message.dlc]])
