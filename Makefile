@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install test lint bench bench-long benchmarks clean
+.PHONY: install test lint bench bench-long perf perf-quick clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -30,8 +30,13 @@ bench: $(STAMP)
 bench-long: $(STAMP)
 	$(BIN)/python -m pytest -m slow tests/test_bench_scenarios.py
 
-benchmarks: $(STAMP)
-	$(BIN)/python -m tools.benchmarks.run_all
+# The performance suite (issue 7): every figure vs its anchor, 5 runs, about 15 minutes.
+perf: $(STAMP)
+	mkdir -p out
+	$(BIN)/rowpilot perf --json out/perf.json --write-docs docs/PERFORMANCE.md
+
+perf-quick: $(STAMP)
+	$(BIN)/rowpilot perf --quick
 
 clean:
 	rm -rf $(VENV) out build *.egg-info

@@ -10,7 +10,6 @@ five runs cover 10,000 inputs; the figure of record is the maximum over all of t
 
 from __future__ import annotations
 
-import tempfile
 import time
 import warnings
 
@@ -55,9 +54,8 @@ def _controller_seconds(controller: FuzzyController, inputs: list[tuple[float, f
 def measure(runs: int, quick: bool) -> list[Measurement]:
     speed_count = 20 if quick else SPEED_INPUTS
     accuracy_count = 40 if quick else ACCURACY_INPUTS
-    with tempfile.TemporaryDirectory() as cache:
-        config = FuzzyConfig(cache_dir=cache)
-        table, _ = load_or_compile_table(config)
+    config = FuzzyConfig()  # the runtime's design and table cache (compiled on a miss)
+    table, _ = load_or_compile_table(config)
     controller = FuzzyController(table)
     ratios: list[float] = []
     errors: list[float] = []
