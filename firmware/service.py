@@ -4,6 +4,9 @@ Order of start-up: configuration (refused with exit code 2 before any bus is ope
 fuzzy table (from the cache when the design did not change), the bus, then READY=1. The loop
 pings the watchdog itself so that a stalled loop is killed by systemd. SIGTERM and SIGINT
 end the loop; the last frames sent are speeds 0 with Enable 0, then STOPPING=1 and exit 0.
+They are caught before anything heavy is imported (``firmware.stop_request``): a stop during
+start-up ends with exit 0, with nothing sent before the bus is open and with the stop frames
+after; only the interpreter's own start-up, before this module runs, keeps the defaults.
 """
 
 from __future__ import annotations
@@ -15,16 +18,18 @@ import signal
 import sys
 import time
 from types import FrameType
+from typing import TYPE_CHECKING
 
 from firmware import __version__
-from firmware.clock import Clock, MonotonicClock
-from firmware.config_loader import config_hash, load_config
-from firmware.config_schema import RuntimeConfig
+from firmware.clock import Clock
 from firmware.errors import BusError
 from firmware.rate_keeper import RateKeeper
-from firmware.realtime import apply_scheduling, freeze_garbage_collector
-from firmware.runtime import Runtime
-from firmware.systemd_notify import SystemdNotifier
+from firmware.stop_request import STOP_SIGNALS, StopRequest
+
+if TYPE_CHECKING:  # imported by run_service once the stop signals are caught
+    from firmware.config_schema import RuntimeConfig
+    from firmware.runtime import Runtime
+    from firmware.systemd_notify import SystemdNotifier
 
 log = logging.getLogger("rowpilot.service")
 
@@ -54,6 +59,9 @@ def configure_logging() -> None:
 
 
 def effective_config(arguments: argparse.Namespace) -> RuntimeConfig:
+    from firmware.config_loader import load_config
+    from firmware.config_schema import RuntimeConfig
+
     config = load_config(arguments.config) if arguments.config else RuntimeConfig()
     bus = config.bus
     if getattr(arguments, "hub", None):
@@ -115,16 +123,29 @@ class ServiceLoop:
 
 
 def run_service(arguments: argparse.Namespace) -> int:
+    # First, before the heavy imports: a stop signal from here on is a clean stop, not
+    # Python's default (SIGTERM kills with no last frame, SIGINT raises anywhere).
+    stop = StopRequest().install()
     configure_logging()
+    from firmware.config_loader import config_hash
+
     config = effective_config(arguments)  # ConfigError → exit 2 before any bus is opened
     log.info("rowpilot %s starting, configuration %s (hash %s)", __version__,
              arguments.config or "defaults", config_hash(config))
+    if stop.requested:
+        return _stopped_before_bus(stop)
 
     from drivers.can_bus import BusPort
     from drivers.candump_log import CandumpWriter
+    from firmware.clock import MonotonicClock
     from firmware.fuzzy_controller import load_fuzzy_controller
+    from firmware.realtime import apply_scheduling, freeze_garbage_collector
+    from firmware.runtime import Runtime
+    from firmware.systemd_notify import SystemdNotifier
 
     steering = load_fuzzy_controller(config.fuzzy)
+    if stop.requested:
+        return _stopped_before_bus(stop)
     recorder = None
     if config.recorder.path:
         recorder = CandumpWriter(config.recorder.path, channel=config.bus.channel,
@@ -133,18 +154,28 @@ def run_service(arguments: argparse.Namespace) -> int:
                                  time_offset=time.time() - time.monotonic())
     port = BusPort.from_config(config.bus, Runtime.receive_ids())
     if port.bus is None:
+        if recorder is not None:
+            recorder.close()
+        if stop.requested:  # a stop during a failed connect is still a stop
+            return _stopped_before_bus(stop)
         raise BusError(f"cannot open the CAN bus: {port.last_error}")
+    # The bus is open: from here every way out sends the last frames (speeds 0, Enable 0),
+    # also when the stop came during the connect or the set-up below.
     runtime = Runtime(config, port, steering=steering, recorder=recorder)
     notifier = SystemdNotifier()
     loop = ServiceLoop(runtime, MonotonicClock(), notifier)
-    signal.signal(signal.SIGTERM, loop.request_stop)
-    signal.signal(signal.SIGINT, loop.request_stop)
+    for number in STOP_SIGNALS:
+        signal.signal(number, loop.request_stop)
+    if stop.requested:  # after the hand-over: a signal in between reaches the loop's handler
+        log.info("stop requested (%s) while starting; sending the stop frames", stop.signal_name)
+        loop.request_stop()
     apply_scheduling(config.realtime)
     freeze_garbage_collector(config.realtime)
-    notifier.ready(f"running at {config.loop.rate_hz:g} Hz on {config.bus.interface}:"
-                   f"{config.bus.channel}")
-    log.info("ready: %g Hz loop on %s %s", config.loop.rate_hz, config.bus.interface,
-             config.bus.channel)
+    if not loop.stop_requested:
+        notifier.ready(f"running at {config.loop.rate_hz:g} Hz on {config.bus.interface}:"
+                       f"{config.bus.channel}")
+        log.info("ready: %g Hz loop on %s %s", config.loop.rate_hz, config.bus.interface,
+                 config.bus.channel)
     try:
         loop.run(arguments.duration or 0.0)
     finally:
@@ -159,3 +190,8 @@ def run_service(arguments: argparse.Namespace) -> int:
         notifier.close()
     return EXIT_OK
 
+
+def _stopped_before_bus(stop: StopRequest) -> int:
+    log.info("stop requested (%s) before the bus was opened; nothing was sent",
+             stop.signal_name)
+    return EXIT_OK
