@@ -27,9 +27,11 @@ FRAMES_PER_SECOND = 420  # perception 3 × 40, WHEEL_STATUS 100, WHEEL_COMMAND 1
 def make_recording(path: Path, frames: int) -> None:
     scenario = load_scenario("seed")
     seconds = frames / FRAMES_PER_SECOND + 1.0
+    # 99 corridors take about an hour: the robot drives rows and turns for the whole
+    # recording (on the 3 corridors of `seed` it would end, or give up turning, and stand).
     scenario = dataclasses.replace(
         scenario,
-        operator=dataclasses.replace(scenario.operator, row_count=255),  # never END
+        field=dataclasses.replace(scenario.field, rows=100),
         bench=dataclasses.replace(scenario.bench, max_sim_time_s=seconds))
     run_bench(scenario, log_path=str(path))
 
