@@ -1,7 +1,7 @@
 """`rowpilot replay` of a bench recording of about 1,000,000 frames vs ``can.LogReader``.
 
 The recording (seed scenario, never END, ≈ 40 min simulated) is made once by the bench and
-kept in the temporary directory (``rowpilot-perf/bench-<frames>.log``). Each run parses the
+kept in the temporary directory (``rowpilot-perf/bench-100-rows-<frames>.log``). Each run parses the
 file with ``can.LogReader`` (the anchor: reading only) and then replays it through the
 runtime as ``rowpilot replay`` does (``LogSource`` + ``ReplayEngine``), moments apart.
 """
@@ -28,7 +28,7 @@ COMMAND = "rowpilot perf --only replay"
 def recording(frames: int) -> Path:
     folder = Path(tempfile.gettempdir()) / "rowpilot-perf"
     folder.mkdir(exist_ok=True)
-    path = folder / f"bench-{frames}.log"
+    path = folder / f"bench-100-rows-{frames}.log"  # the field of make_recording
     if not path.exists():
         partial = path.with_suffix(".partial")
         make_recording(partial, frames)
