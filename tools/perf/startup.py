@@ -1,0 +1,103 @@
+"""Start-up: spawning `rowpilot run` until READY=1 vs spawning an import of its dependencies.
+
+Firmware: ``python -m firmware.cli run --interface virtual --channel …`` (a python-can
+virtual bus of its own: nothing to wait for on the bus), timed from just before
+``subprocess.Popen`` to the moment READY=1 arrives on the unix datagram socket named by
+``NOTIFY_SOCKET`` (as systemd sees a Type=notify unit start). Anchor: ``python -c "import
+can, cantools, numpy, yaml"`` followed by the same sd_notify datagram, spawned the same way
+(same interpreter, environment, working directory, pipes) and timed the same way, so both
+end at "ready" and neither includes the interpreter's exit. A run is one pair, the order
+inside a pair alternating; the figure is firmware / anchor per pair.
+
+The fuzzy table comes from the cache (``firmware.fuzzy_cache``): the cache is warmed in
+this process first (compiled and written once if the design is new), then one untimed
+spawn of each command warms the page cache and the ``.pyc`` files. Every timed start of
+`rowpilot run` therefore reads the cached table, as a service restart on the vehicle does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+from firmware.config_schema import RuntimeConfig
+from firmware.fuzzy_cache import cache_path, design_key
+from firmware.fuzzy_controller import load_fuzzy_controller
+from tools.perf.figure_printing import print_measurements
+from tools.perf.measurement import Goal, Measurement
+from tools.perf.process_support import NotifyListener, spawn, stop
+
+COMMAND = "python -m tools.perf.startup"
+RUN_ARGUMENTS = ("-m", "firmware.cli", "run", "--interface", "virtual",
+                 "--channel", "rowpilot-perf-startup")
+ANCHOR_ARGUMENTS = ("-c", "import can, cantools, numpy, yaml\n"
+                    "import os, socket\n"
+                    "socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM).sendto("
+                    "b'READY=1', os.environ['NOTIFY_SOCKET'])")
+
+
+def time_to_ready(listener: NotifyListener, arguments: tuple[str, ...]) -> float:
+    """Seconds from spawning ``python ARGUMENTS`` to its READY=1; the process is stopped."""
+    listener.drain()
+    environment = listener.environment()
+    started = time.monotonic()
+    process = spawn(arguments, environment)
+    try:
+        ready = listener.wait_ready(process)
+    finally:
+        stop(process)
+    return ready - started
+
+
+def warm_fuzzy_cache() -> str:
+    """Compile and cache the default design's table if needed; the cache file's path."""
+    fuzzy = RuntimeConfig().fuzzy
+    load_fuzzy_controller(fuzzy)
+    path = cache_path(fuzzy, design_key(fuzzy))
+    if not path.exists():
+        raise RuntimeError(f"the fuzzy table cache {path} was not written")
+    return str(path)
+
+
+def measure(runs: int, quick: bool) -> list[Measurement]:
+    cache = warm_fuzzy_cache()
+    firmware_s: list[float] = []
+    anchor_s: list[float] = []
+    with NotifyListener() as listener:
+        time_to_ready(listener, RUN_ARGUMENTS)  # warm-up, not counted
+        time_to_ready(listener, ANCHOR_ARGUMENTS)
+        for run in range(runs):
+            if run % 2:
+                firmware_s.append(time_to_ready(listener, RUN_ARGUMENTS))
+                anchor_s.append(time_to_ready(listener, ANCHOR_ARGUMENTS))
+            else:
+                anchor_s.append(time_to_ready(listener, ANCHOR_ARGUMENTS))
+                firmware_s.append(time_to_ready(listener, RUN_ARGUMENTS))
+    ratios = tuple(firmware / anchor for firmware, anchor in zip(firmware_s, anchor_s,
+                                                                 strict=True))
+    details: dict[str, float | str] = {
+        "run_to_ready_ms_median": statistics.median(firmware_s) * 1e3,
+        "import_deps_ms_median": statistics.median(anchor_s) * 1e3,
+        "run_to_ready_ms_min": min(firmware_s) * 1e3,
+        "import_deps_ms_min": min(anchor_s) * 1e3,
+        "fuzzy_cache": f"warm ({cache})",
+    }
+    return [Measurement(
+        "startup_ratio_vs_import_deps", ratios, "ratio", Goal("at_most", 1.3),
+        'python -c "import can, cantools, numpy, yaml" + the same READY=1 datagram, spawned '
+        "the same way, interleaved", COMMAND, details)]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog=COMMAND, description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="2 pairs")
+    parser.add_argument("--runs", type=int, help="pairs (default 7, quick 2)")
+    arguments = parser.parse_args(argv)
+    runs = arguments.runs or (2 if arguments.quick else 7)
+    print_measurements(measure(runs, arguments.quick))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
