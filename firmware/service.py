@@ -123,9 +123,21 @@ class ServiceLoop:
 
 
 def run_service(arguments: argparse.Namespace) -> int:
+    """The process's main: on a clean return (exit 0) the stop signals stay ignored until
+    the process has ended; on an error the handlers from before are back."""
     # First, before the heavy imports: a stop signal from here on is a clean stop, not
     # Python's default (SIGTERM kills with no last frame, SIGINT raises anywhere).
     stop = StopRequest().install()
+    try:
+        result = _run_service(arguments, stop)
+    except BaseException:
+        stop.restore()
+        raise
+    stop.ignore_further()
+    return result
+
+
+def _run_service(arguments: argparse.Namespace, stop: StopRequest) -> int:
     configure_logging()
     from firmware.config_loader import config_hash
 

@@ -7,6 +7,10 @@ bus; each start-up step checks ``requested``: before the bus is open it ends wit
 nothing sent, after that the loop ends at once and sends its last frame (speeds 0, Enable 0).
 A signal that arrives during a blocking call (the bus's connect) only sets the flag: the
 call resumes (PEP 475) and the check after it sees the request.
+
+Once the service is done (the stop frames sent), ``ignore_further()`` sets the signals to
+SIG_IGN: Python's finalization puts every signal with a Python handler back to SIG_DFL, so a
+second SIGTERM in the last milliseconds would otherwise end a clean stop with status -15.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ class StopRequest:
     def __init__(self) -> None:
         self.requested = False
         self.signal_number = 0
+        self._previous: dict[int, object] = {}
 
     def handle(self, signal_number: int, frame: FrameType | None = None) -> None:
         if not self.requested:
@@ -31,8 +36,19 @@ class StopRequest:
 
     def install(self) -> StopRequest:
         for number in STOP_SIGNALS:
-            signal.signal(number, self.handle)
+            self._previous[number] = signal.signal(number, self.handle)
         return self
+
+    def restore(self) -> None:
+        """The handlers from before ``install()`` (a caller in the same process goes on)."""
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)  # type: ignore[arg-type]
+
+    @staticmethod
+    def ignore_further() -> None:
+        """The process is ending cleanly: later stop signals change nothing (see above)."""
+        for number in STOP_SIGNALS:
+            signal.signal(number, signal.SIG_IGN)
 
     @property
     def signal_name(self) -> str:

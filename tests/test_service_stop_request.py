@@ -11,6 +11,7 @@ fixed time. Polls with generous deadlines (a loaded 2-core CI machine).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import socket
@@ -25,22 +26,18 @@ import pytest
 from drivers.can_database import load_database
 from drivers.peer_encoders import WheelCommandDecoder
 from firmware.stop_request import StopRequest
-from tools.loopback_hub import parse_send
+from tools.loopback_hub import LoopbackHub, parse_send
+from tools.reliability.bus_observer import BusObserver
+from tools.reliability.controller_process import (
+    NotifyListener,
+    bus_commands,
+    catches,
+    rowpilot,
+    stop_process,
+)
 
 PROJECT = Path(__file__).resolve().parents[1]
 WHEEL_COMMAND_ID = 0x200
-
-
-def catches(pid: int, number: int) -> bool:
-    """True once the process has a handler for signal ``number`` (/proc SigCgt)."""
-    try:
-        status = Path(f"/proc/{pid}/status").read_text()
-    except OSError:
-        return False
-    for line in status.splitlines():
-        if line.startswith("SigCgt:"):
-            return bool(int(line.split()[1], 16) >> (number - 1) & 1)
-    return False
 
 
 def test_stop_request_keeps_the_first_signal() -> None:
@@ -122,3 +119,40 @@ def test_signal_during_the_bus_connect_sends_the_stop_frame_and_exits_0(
     assert commands, f"no WHEEL_COMMAND after the stop during the connect: {received!r}"
     assert commands[-1] == (False, 0.0, 0.0)
     assert all(not enable for enable, _left, _right in commands)  # never enabled
+
+
+def test_a_burst_of_signals_until_the_end_still_exits_0_after_the_stop_frames(
+        tmp_path: Path) -> None:
+    """SIGTERM every millisecond from READY=1 until the process has ended: one of them lands
+    in the interpreter's finalization, which put Python-handled signals back to SIG_DFL
+    (status -15 after a clean stop) before the service ignored them once done."""
+    with LoopbackHub(port=0) as hub, BusObserver(hub.port) as observer:
+        notify = NotifyListener(tmp_path / "notify.sock")
+        environment = {**os.environ, "NOTIFY_SOCKET": str(notify.path)}
+        environment.pop("WATCHDOG_USEC", None)
+        start = observer.count()
+        controller = rowpilot(["run", "--hub", f"127.0.0.1:{hub.port}", "--autostart"],
+                              tmp_path / "controller.out", environment)
+        try:
+            assert notify.wait_for("READY=1", time.monotonic() + 60.0, controller), \
+                (tmp_path / "controller.out").read_text()
+            deadline = time.monotonic() + 30.0
+            signals = 0
+            while controller.poll() is None:
+                assert time.monotonic() < deadline, "no exit under a burst of SIGTERM"
+                with contextlib.suppress(ProcessLookupError):
+                    controller.send_signal(signal.SIGTERM)
+                    signals += 1
+                time.sleep(0.001)
+        finally:
+            notify.close()
+            stop_process(controller)
+        while hub.client_count > 1:  # the controller's frames are all forwarded
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        end = observer.sync(deadline)
+        summary = bus_commands(observer.slice(start, end))
+    output = (tmp_path / "controller.out").read_text()
+    assert controller.returncode == 0, (signals, output)
+    assert summary.frames > 0 and summary.last is not None and summary.last.is_stop(), summary
+    assert summary.last_valid and summary.rejected == 0, summary
