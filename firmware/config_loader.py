@@ -2,7 +2,10 @@
 
 A file is refused as a whole before anything is opened: unknown keys, wrong types,
 out-of-range values and unreadable YAML raise ``ConfigError`` with one message naming the
-key path, the value and what is allowed.
+key path, the value and what is allowed. Before the keys are checked, the YAML node tree is
+inspected: duplicate keys (YAML would keep the last one silently), values the YAML
+constructors cannot build (an impossible date, an integer of thousands of digits) and
+documents that aliases expand beyond ``MAXIMUM_VALUES`` are refused with their key path too.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import reprlib
 import typing
 from collections.abc import Mapping
 from pathlib import Path
@@ -23,6 +27,16 @@ from firmware.errors import ConfigError
 
 ConfigT = TypeVar("ConfigT")
 
+# Values (mapping entries, list items, scalars) a document may expand to, aliases counted
+# at every use: the default file has a few hundred; an alias bomb has billions.
+MAXIMUM_VALUES = 100_000
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+
+_PREVIEW = reprlib.Repr()
+_PREVIEW.maxstring = 60
+_PREVIEW.maxother = 60
+_PREVIEW.maxlong = 40
+
 
 def load_config(path: str | Path, root: type[ConfigT] = RuntimeConfig) -> ConfigT:  # type: ignore[assignment]
     """Read a YAML file into ``root``; keys it does not set keep their defaults."""
@@ -30,17 +44,24 @@ def load_config(path: str | Path, root: type[ConfigT] = RuntimeConfig) -> Config
         text = Path(path).read_text(encoding="utf-8")
     except OSError as error:
         raise ConfigError(f"{path}: cannot read the configuration file: {error.strerror}") from error
+    except UnicodeDecodeError as error:
+        raise ConfigError(f"{path}: not a text file (not UTF-8 at byte {error.start})") from error
     return parse_config(text, root, source=str(path))
 
 
 def parse_config(text: str, root: type[ConfigT] = RuntimeConfig, source: str = "<text>") -> ConfigT:  # type: ignore[assignment]
     try:
-        document = yaml.safe_load(text)
+        document = _read_yaml(text)
+    except ConfigError as error:
+        raise ConfigError(f"{source}: {error}") from None
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(error, "problem", None) or "not valid YAML"
+        problem = (getattr(error, "problem", None) or getattr(error, "reason", None)
+                   or "not valid YAML")
         raise ConfigError(f"{source}: unreadable YAML{where}: {problem}") from error
+    except RecursionError as error:
+        raise ConfigError(f"{source}: unreadable YAML: nested too deeply") from error
     if document is None:
         document = {}
     if not isinstance(document, dict):
@@ -50,6 +71,55 @@ def parse_config(text: str, root: type[ConfigT] = RuntimeConfig, source: str = "
         return build_config(root, document, "")
     except ConfigError as error:
         raise ConfigError(f"{source}: {error}") from None
+
+
+def _read_yaml(text: str) -> Any:
+    """``yaml.safe_load`` with the node tree inspected before the document is built."""
+    loader = yaml.SafeLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _inspect_node(loader, node, "", [MAXIMUM_VALUES])
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
+
+
+def _inspect_node(loader: yaml.SafeLoader, node: yaml.Node, path: str, budget: list[int]) -> None:
+    """Refuse duplicate keys, unbuildable scalars and alias bombs, naming the key path."""
+    budget[0] -= 1
+    if budget[0] < 0:
+        raise ConfigError(f"{path or 'the document'}: the document expands to more than "
+                          f"{MAXIMUM_VALUES} values (aliases?)")
+    if isinstance(node, yaml.MappingNode):
+        lines: dict[tuple[str, str], int] = {}
+        for key_node, value_node in node.value:
+            name = "?"
+            if isinstance(key_node, yaml.ScalarNode) and key_node.tag != _MERGE_TAG:
+                _build_scalar(loader, key_node, path)
+                name = key_node.value
+                line = key_node.start_mark.line + 1
+                if (key_node.tag, name) in lines:
+                    raise ConfigError(f"{_join(path, name)}: duplicate key (lines "
+                                      f"{lines[key_node.tag, name]} and {line})")
+                lines[key_node.tag, name] = line
+            _inspect_node(loader, value_node, _join(path, name), budget)
+    elif isinstance(node, yaml.SequenceNode):
+        for index, item in enumerate(node.value):
+            _inspect_node(loader, item, f"{path}[{index}]", budget)
+    elif isinstance(node, yaml.ScalarNode):
+        _build_scalar(loader, node, path)
+
+
+def _build_scalar(loader: yaml.SafeLoader, node: yaml.ScalarNode, path: str) -> None:
+    """Build one scalar now (the loader keeps it for the document) to name its key on failure."""
+    try:
+        loader.construct_object(node)
+    except (ValueError, TypeError, OverflowError) as error:  # e.g. 2026-13-45, 5000 digits
+        raise ConfigError(f"{path or 'the document'}: unreadable value "
+                          f"{_PREVIEW.repr(node.value)} at line {node.start_mark.line + 1}: "
+                          f"{error}") from None
 
 
 def build_config(cls: type[ConfigT], values: Mapping[str, Any], prefix: str) -> ConfigT:
@@ -85,11 +155,9 @@ def _check_value(path: str, value: Any, hint: Any, metadata: Mapping[str, Any]) 
     low, high, choices = metadata.get("low"), metadata.get("high"), metadata.get("choices")
     if choices is not None and value not in choices:
         raise ConfigError(f"{path}: {_show(value)} is not allowed (one of: {', '.join(choices)})")
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        if not math.isfinite(value):
-            raise ConfigError(f"{path}: {_show(value)} is not a finite number")
-        if (low is not None and value < low) or (high is not None and value > high):
-            raise ConfigError(f"{path}: {_show(value)} is out of range (allowed {low} .. {high})")
+    number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if number and ((low is not None and value < low) or (high is not None and value > high)):
+        raise ConfigError(f"{path}: {_show(value)} is out of range (allowed {low} .. {high})")
     return value
 
 
@@ -111,7 +179,15 @@ def _check_type(path: str, value: Any, hint: Any) -> Any:
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{path}: expected a number, got {_show(value)}")
-        return float(value)
+        try:
+            number = float(value)
+        except OverflowError:  # an integer of hundreds of digits
+            raise ConfigError(f"{path}: {_show(value)} is out of range (too large for a "
+                              f"number)") from None
+        # here, not in _check_value, so that list items (fuzzy peaks) are checked too
+        if not math.isfinite(number):
+            raise ConfigError(f"{path}: {_show(value)} is not a finite number")
+        return number
     if hint is str:
         if not isinstance(value, str):
             raise ConfigError(f"{path}: expected a string, got {_show(value)}")
@@ -124,11 +200,12 @@ def _join(prefix: str, name: str) -> str:
 
 
 def _show(value: Any) -> str:
+    """A short preview: bounded for any value (huge integers, alias-shared lists, odd keys)."""
     if isinstance(value, str):
-        return repr(value)
+        return _PREVIEW.repr(value)
     if isinstance(value, (dict, list)):
-        return f"{type(value).__name__} {json.dumps(value, default=str)[:60]}"
-    return f"{value!r} ({type(value).__name__})"
+        return f"{type(value).__name__} {_PREVIEW.repr(value)}"
+    return f"{_PREVIEW.repr(value)} ({type(value).__name__})"
 
 
 def config_to_dict(config: Any) -> dict[str, Any]:

@@ -131,11 +131,13 @@ def test_run_refuses_a_bad_configuration_before_opening_the_bus(
 
     channel = f"rowpilot-config-refusal-{tmp_path.name}"
     path = tmp_path / "bad.yaml"
-    path.write_text(f"bus:\n  interface: virtual\n  channel: {channel}\n"
-                    "realtime:\n  freeze_gc: false\n" + text)
+    # The bus comes from the command line: a `bus:` section here and one in `text` would be
+    # a duplicate key (refused; YAML alone would silently keep only the last one).
+    path.write_text("realtime:\n  freeze_gc: false\n" + text)
     listener = can.Bus(interface="virtual", channel=channel, ignore_config=True)
     try:
-        assert _run_in_process(["run", "--config", str(path), "--duration", "0.05"]) == 2
+        assert _run_in_process(["run", "--config", str(path), "--interface", "virtual",
+                                "--channel", channel, "--duration", "0.05"]) == 2
         assert listener.recv(0.2) is None
     finally:
         listener.shutdown()
