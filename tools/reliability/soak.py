@@ -36,6 +36,8 @@ import sys
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from drivers.message_state import COUNTER_MODULO
 from firmware.errors import ConfigError
 from firmware.fault_monitor import Fault
@@ -105,6 +107,7 @@ class SoakReport:
     rss_end_kib: int
     rss_max_kib: int  # largest sample after the warm-up
     rss_growth_kib: int  # end − warm-up
+    rss_slope_kib_per_hour: float  # least-squares line through the samples after warm-up
     anonymous_growth_kib: int
     gc_objects_warm: int
     gc_objects_end: int
@@ -251,6 +254,7 @@ def soak_report(run: SoakRun, metrics: BenchMetrics, hours: float, seed: int | N
         rss_start_kib=series[0][1], rss_warm_kib=series[warm][1], rss_end_kib=series[-1][1],
         rss_max_kib=max(after_warmup),
         rss_growth_kib=series[-1][1] - series[warm][1],
+        rss_slope_kib_per_hour=_slope_per_hour(series[warm:]),
         anonymous_growth_kib=series[-1][2] - series[warm][2],
         gc_objects_warm=series[warm][3], gc_objects_end=series[-1][3],
         traced=memory.growth(), rss_series=series,
@@ -286,6 +290,14 @@ def soak_report(run: SoakRun, metrics: BenchMetrics, hours: float, seed: int | N
     )
 
 
+def _slope_per_hour(series: list[tuple[float, int, int, int]]) -> float:
+    if len(series) < 3:
+        return 0.0
+    times = np.array([sample[0] for sample in series]) / 3600.0
+    rss = np.array([sample[1] for sample in series], dtype=np.float64)
+    return round(float(np.polyfit(times, rss, 1)[0]), 1)
+
+
 def _receive_state(run: SoakRun, frame_id: int) -> Any:
     runtime = run.runtime
     for owner in (runtime.perception, runtime.motor, runtime.operator):
@@ -309,7 +321,8 @@ def summary(report: SoakReport) -> str:
         f"{report.rss_end_kib * megabytes:.1f} MiB, max after warm-up "
         f"{report.rss_max_kib * megabytes:.1f} MiB",
         f"  growth after warm-up: VmRSS {report.rss_growth_kib:+d} KiB (limit "
-        f"{RSS_GROWTH_LIMIT_KIB}), RssAnon {report.anonymous_growth_kib:+d} KiB, gc objects "
+        f"{RSS_GROWTH_LIMIT_KIB}), trend {report.rss_slope_kib_per_hour:+.1f} KiB/h, RssAnon "
+        f"{report.anonymous_growth_kib:+d} KiB, gc objects "
         f"{report.gc_objects_warm} -> {report.gc_objects_end}",
     ]
     for area in report.traced:
