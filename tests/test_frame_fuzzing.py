@@ -8,6 +8,8 @@ The full run is ``python -m tools.reliability.frame_fuzz --frames 1000000 --seed
 from __future__ import annotations
 
 import collections
+import itertools
+import random
 import re
 import subprocess
 import sys
@@ -131,6 +133,39 @@ def test_the_generator_covers_every_kind_dlc_flag_and_fd_length() -> None:
         assert any(getattr(frame.message, flag) for frame in frames), flag
     ids = {frame.message.arbitration_id for frame in frames if frame.kind is FuzzKind.FOREIGN_ID}
     assert {0x00F, 0x011, 0x0FF, 0x103, 0x20F, 0x211}.issubset(ids) or len(ids) > 200
+
+
+def test_every_flip_of_up_to_three_bits_is_a_bad_crc_in_the_drivers() -> None:
+    """CRC-8/AUTOSAR (0x2F) has Hamming distance 4 over 64 bits: all 1- and 2-bit flips
+    (exhaustive) and 3-bit flips (sampled) of a valid frame are refused, by the drivers and
+    by the validator; only 4-bit flips can pass (the accepted bit flips of the run)."""
+    database = load_database()
+    path = drivers_path()
+    perception = PerceptionPeer(database)
+    line = LineModel(valid=True, first_x=-1.0, first_y=1.5, last_x=3.0, last_y=1.5)
+    frames = [*perception.cycle_messages(line, None, 1, 2, 30.0, 0.0),
+              WheelStatusPeer(database).message(0.4, 0.5, True, False, 0, 0.0),
+              OperatorPeer(database).message(1, 3, 0.0)]
+    draw = random.Random(3)
+    patterns = [(bit,) for bit in range(64)]
+    patterns += list(itertools.combinations(range(64), 2))
+    patterns += [tuple(draw.sample(range(64), 3)) for _ in range(1500)]
+    validator = ReferenceValidator()
+    states = [state for owner in (path.perception, path.motor, path.operator)
+              for state in owner.states.values()]
+    for frame in frames:
+        for pattern in patterns:
+            data = bytearray(frame.data)
+            for bit in pattern:
+                data[bit >> 3] ^= 1 << (bit & 7)
+            flipped = _copy(frame, data=data)
+            assert validator.check(flipped).verdict is Verdict.BAD_CRC
+            path.perception.handle(flipped)
+            path.motor.handle(flipped)
+            path.operator.handle(flipped)
+    assert sum(state.accepted for state in states) == 0
+    assert sum(state.rejects[RejectReason.BAD_CRC] for state in states) == \
+        len(frames) * len(patterns)
 
 
 # -- the harness must be able to fail ----------------------------------------------------------
