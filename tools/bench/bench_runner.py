@@ -72,6 +72,14 @@ class BenchResult:
 
 
 class BenchRun:
+    """One bench run. Subclasses (fault injection, soak) override the hooks below; the
+    defaults are the plain bench: ``_open_runtime_bus``, ``_send``, ``_before_cycle``,
+    ``_next_control_us``, ``_sample`` and ``_finished``."""
+
+    # True: the runtime's port filters the receive IDs in software before the drain budget,
+    # as ``BusPort.from_config`` does for a virtual or socketcand bus in the service.
+    software_filter = False
+
     def __init__(self, scenario: ScenarioConfig, log_path: str | None = None,
                  realtime: bool = False,
                  progress: Callable[[float, BenchRun], None] | None = None) -> None:
@@ -87,8 +95,9 @@ class BenchRun:
         # python-can's virtual bus, with the per-receiver copy made field by field instead of
         # by copy.deepcopy (drivers/virtual_bus.py: the same frames, a third of the cost).
         self.port = BusPort(
-            lambda: open_copying_virtual_bus(bus_config, receive_ids, preserve_timestamps=True),
-            bus_config.reopen_backoff_initial_s, bus_config.reopen_backoff_max_s)
+            lambda: self._open_runtime_bus(bus_config, receive_ids),
+            bus_config.reopen_backoff_initial_s, bus_config.reopen_backoff_max_s,
+            accept_ids=receive_ids if self.software_filter else None)
         self.runtime = Runtime(config, self.port)
         self.peer_bus = open_copying_virtual_bus(bus_config, (), preserve_timestamps=True)
         world = build_world(scenario, database, BENCH_COMMAND_TIMEOUT_S)
@@ -97,6 +106,19 @@ class BenchRun:
         self.trajectory = Trajectory()
         self.recorder = CandumpWriter(log_path, channel="vcan0") if log_path else None
         self.now = 0.0
+
+    def _open_runtime_bus(self, bus_config: BusConfig, receive_ids: tuple[int, ...]
+                          ) -> can.BusABC:
+        """The runtime's bus; called again by every reopen of the port."""
+        return open_copying_virtual_bus(bus_config, receive_ids, preserve_timestamps=True)
+
+    def _before_cycle(self, now: float) -> float:
+        """Called before the control cycle due at ``now``; returns the time it runs with."""
+        return now
+
+    def _next_control_us(self, nominal_us: int) -> int:
+        """When the next control cycle runs (its nominal time unless a hook delays it)."""
+        return nominal_us
 
     def _send(self, message: can.Message) -> None:
         self.peer_bus.send(message)
@@ -159,9 +181,10 @@ class BenchRun:
                 for message in self.perception.cycle_messages(now):
                     self._send(message)
             else:
-                self.runtime.cycle(now)
+                self.runtime.cycle(self._before_cycle(now))
                 self._collect_outputs(now)
                 self._sample(now)
+                next_us[CONTROL] = self._next_control_us(next_us[CONTROL])
                 if stop_at_us == limit_us and self._finished(record.nav_state, record.supervisor):
                     stop_at_us = min(limit_us, now_us + round(END_LINGER_S * MICROSECONDS))
                 if self.progress is not None and now >= next_progress:
