@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import gc
 import itertools
 import json
 import logging
@@ -45,6 +46,7 @@ from drivers.virtual_bus import CopyingVirtualBus
 from firmware.clock import MonotonicClock
 from firmware.config_schema import BusConfig, RuntimeConfig
 from firmware.rate_keeper import RateKeeper
+from firmware.realtime import freeze_garbage_collector
 from firmware.runtime import Runtime
 from firmware.service import ServiceLoop
 from firmware.supervisor import OperatorCommand
@@ -79,7 +81,10 @@ class FloodResult:
     max_frames_per_cycle: int = 0  # the configured drain limit
     max_frames_handled: int = 0  # most frames one cycle handed to the runtime
     filtered_frames: int = 0  # flood frames the port's software filter dropped
-    max_queue_depth: int = 0  # the controller's receive queue, sampled each cycle
+    max_queue_depth: int = 0  # the controller's receive queue after a cycle's drain
+    max_queue_depth_before_drain: int = 0  # ... and when the loop wakes for the next cycle
+    max_cycle_gap_ms: float = 0.0  # longest time between the ends of two cycles
+    max_cycle_gap_at_s: float = 0.0  # when it ended, from the loop's start
     final_queue_depth: int = 0
     perception_cycles_sent: int = 0
     perception_cycles_used: int = 0
@@ -119,11 +124,21 @@ class ObservingClock(MonotonicClock):
         self.keeper: RateKeeper | None = None  # set once the loop exists
         self._frames = 0
         self._faults = 0
+        self._last_end: float | None = None
+        self.loop_start = time.monotonic()
 
     def sleep_until(self, deadline: float) -> None:
         if self.keeper is not None and self.keeper.cycle:
             self._observe(self.keeper.deadline)
         super().sleep_until(deadline)
+        # what piled up while the loop slept: the next cycle's drain starts from here
+        depth = self._queue_depth()
+        self.result.max_queue_depth_before_drain = max(
+            self.result.max_queue_depth_before_drain, depth)
+
+    def _queue_depth(self) -> int:
+        bus = self.port.bus
+        return bus.queue.qsize() if bus is not None and hasattr(bus, "queue") else 0
 
     def _observe(self, now: float) -> None:
         """The cycle that ran at ``now`` (its deadline: the time of its decision)."""
@@ -132,9 +147,12 @@ class ObservingClock(MonotonicClock):
         handled = runtime.frames_received - self._frames
         self._frames = runtime.frames_received
         result.max_frames_handled = max(result.max_frames_handled, handled)
-        bus = self.port.bus
-        depth = bus.queue.qsize() if bus is not None and hasattr(bus, "queue") else 0
-        result.max_queue_depth = max(result.max_queue_depth, depth)
+        result.max_queue_depth = max(result.max_queue_depth, self._queue_depth())
+        ended = time.monotonic()
+        if self._last_end is not None and (ended - self._last_end) * 1e3 > result.max_cycle_gap_ms:
+            result.max_cycle_gap_ms = (ended - self._last_end) * 1e3
+            result.max_cycle_gap_at_s = ended - self.loop_start
+        self._last_end = ended
         command = runtime.command
         if not runtime.supervisor.running:
             return
@@ -279,12 +297,17 @@ def run_flood(duration_s: float = 10.0, rate_fps: float = BUS_CAPACITY_FPS * FLO
     runtime_log = logging.getLogger("rowpilot")
     level = runtime_log.level
     runtime_log.setLevel(logging.ERROR)
+    # as run_service: the garbage collector frozen and disabled (realtime.freeze_gc)
+    frozen = freeze_garbage_collector(config.realtime)
     peers.start()
     if rate_fps > 0:
         flood.start()
     try:
         loop.run(duration_s)
     finally:
+        if frozen:  # this process goes on (a test run): the collector back as it was
+            gc.unfreeze()
+            gc.enable()
         stop.set()
         peers.join(5.0)
         if rate_fps > 0:
@@ -325,8 +348,12 @@ def format_result(result: FloodResult) -> str:
         f"  frames handed to the runtime per cycle: at most {result.max_frames_handled} "
         f"(limit {result.max_frames_per_cycle}); software-filtered flood frames "
         f"{result.filtered_frames:,}",
-        f"  controller receive queue depth: max {result.max_queue_depth:,}, at the end "
-        f"{result.final_queue_depth:,}",
+        f"  longest time between two cycles {result.max_cycle_gap_ms:.1f} ms at "
+        f"{result.max_cycle_gap_at_s:.2f} s (period "
+        f"{1e3 / 100:.0f} ms; lateness wraps at a period: later deadlines are overruns)",
+        f"  controller receive queue depth: max {result.max_queue_depth_before_drain:,} "
+        f"before a drain, {result.max_queue_depth:,} after one, {result.final_queue_depth:,} "
+        f"at the end",
         f"  valid traffic: {result.perception_cycles_used:,} perception cycles used of "
         f"{result.perception_cycles_sent:,} sent, {result.wheel_status_sent:,} WHEEL_STATUS "
         f"sent, {result.rejected_frames} frames rejected",
