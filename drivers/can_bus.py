@@ -20,7 +20,11 @@ STANDARD_ID_MASK = 0x7FF
 CAN_ERROR_CONTROLLER = 0x004
 CAN_ERROR_BUS_OFF = 0x040
 CONTROLLER_ERROR_PASSIVE = 0x10 | 0x20  # RX and TX passive, data[1]
-SOFTWARE_FILTERED = ("virtual", "socketcand")
+# Interfaces whose python-can filters run in the kernel (SocketCAN's CAN_RAW_FILTER). Every
+# other one filters in python-can's BusABC.recv (virtual, socketcand, pcan, slcan and gs_usb
+# always, kvaser with more than one filter), whose recv(0) returns None when the frame it took
+# was filtered out: BusPort filters those itself (see bus_arguments).
+KERNEL_FILTERED = ("socketcan",)
 SEND_FAILURES_BEFORE_UNHEALTHY = 50  # a full buffer is transient; this many in a row is not
 
 
@@ -28,12 +32,15 @@ def bus_arguments(config: BusConfig, receive_ids: Iterable[int],
                   preserve_timestamps: bool = False) -> dict[str, Any]:
     """Keyword arguments of ``can.Bus`` for these settings (pure: testable without a bus).
 
-    Interfaces that filter in software (virtual, socketcand) get no python-can filters:
-    its ``recv(0)`` returns None when the frame it took was filtered out, which would end a
-    cycle's drain early on foreign traffic. ``BusPort`` filters those itself.
+    Only interfaces that filter in the kernel (socketcan) get python-can filters. On every
+    other one python-can filters in software, and its ``recv(0)`` returns None when the frame
+    it took was filtered out, which ends a cycle's drain at the first foreign frame: under a
+    flood of foreign traffic the drain takes a frame or two per cycle, the valid frames queue
+    behind it and the inputs time out (tools/reliability, scenario frame-flood-10x).
+    ``BusPort`` filters those itself, before the drain budget.
     """
     filters: list[dict[str, Any]] | None = None
-    if config.interface not in SOFTWARE_FILTERED:
+    if config.interface in KERNEL_FILTERED:
         filters = [{"can_id": frame_id, "can_mask": STANDARD_ID_MASK, "extended": False}
                    for frame_id in sorted(set(receive_ids))] or None
     arguments: dict[str, Any] = {
@@ -110,10 +117,15 @@ class BusPort:
     def from_config(cls, config: BusConfig, receive_ids: Iterable[int],
                     preserve_timestamps: bool = False) -> BusPort:
         ids = tuple(receive_ids)
-        software_filter = ids if config.interface in SOFTWARE_FILTERED else None
+        software_filter = None if config.interface in KERNEL_FILTERED else ids
         return cls(lambda: open_bus(config, ids, preserve_timestamps),
                    config.reopen_backoff_initial_s, config.reopen_backoff_max_s,
                    accept_ids=software_filter)
+
+    @property
+    def accept_ids(self) -> frozenset[int] | None:
+        """The IDs the port's software filter passes (None: it passes every frame)."""
+        return self._accept_ids
 
     def _open(self) -> bool:
         try:
