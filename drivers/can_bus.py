@@ -9,6 +9,7 @@ from typing import Any
 
 import can
 
+from drivers.socketcand_handshake import SocketcandBus
 from drivers.socketcand_timestamps import TimestampedSocketcandBus
 from firmware.config_schema import BusConfig
 from firmware.errors import BusError
@@ -70,11 +71,12 @@ def open_bus(config: BusConfig, receive_ids: Iterable[int],
     """
     arguments = bus_arguments(config, receive_ids, preserve_timestamps)
     try:
-        if config.interface == "socketcand" and preserve_timestamps:
-            # the loopback hub's timestamp extension (simulated time across processes)
-            return TimestampedSocketcandBus(channel=config.channel, host=config.host,
-                                            port=config.port, tcp_tune=True,
-                                            can_filters=arguments["can_filters"])
+        if config.interface == "socketcand":
+            # the loopback hub's timestamp extension (simulated time across processes), and
+            # either way a handshake that keeps a frame arriving with its ok
+            client = TimestampedSocketcandBus if preserve_timestamps else SocketcandBus
+            return client(channel=config.channel, host=config.host, port=config.port,
+                          tcp_tune=True, can_filters=arguments["can_filters"])
         return can.Bus(**arguments)
     except (can.CanError, OSError, ValueError, TimeoutError, ImportError) as error:
         raise BusError(f"cannot open {config.interface} bus {config.channel!r}: {error}") \

@@ -9,7 +9,8 @@ timestamp. Use it only with the loopback hub: a real socketcand daemon does not 
 from __future__ import annotations
 
 from can import Message
-from can.interfaces.socketcand.socketcand import SocketCanDaemonBus
+
+from drivers.socketcand_handshake import SocketcandBus
 
 
 def sendtime_command(message: Message) -> str:
@@ -22,8 +23,8 @@ def sendtime_command(message: Message) -> str:
     return f"< sendtime {frame_id} {message.timestamp:.6f} {length:X} {data} >"
 
 
-class TimestampedSocketcandBus(SocketCanDaemonBus):
-    """Same handshake and receive path as python-can's; ``send`` keeps the timestamp."""
+class TimestampedSocketcandBus(SocketcandBus):
+    """Same handshake and receive path as ``SocketcandBus``; ``send`` keeps the timestamp."""
 
     def send(self, msg: Message, timeout: float | None = None) -> None:
         self._tcp_send(sendtime_command(msg))

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import can
 
+from drivers.socketcand_handshake import SocketcandBus
+
 MARKER_ID = 0x7FF  # not in the contract: the controller ignores it
 
 
@@ -26,8 +28,8 @@ class ObservedFrame:
 
 
 def hub_bus(port: int) -> can.BusABC:
-    return can.Bus(interface="socketcand", channel="can0", host="127.0.0.1", port=port,
-                   ignore_config=True)
+    # the project's client: python-can's refuses a frame that arrives with the rawmode ok
+    return SocketcandBus(channel="can0", host="127.0.0.1", port=port, tcp_tune=True)
 
 
 class BusObserver:
