@@ -58,7 +58,7 @@ def check_signal_trial(trial: SignalTrial) -> None:
         return
     assert trial.exit_code == 0, where
     assert "Traceback" not in trial.output_tail, where
-    if trial.phase in ("ready", "motion", "double", "turn"):
+    if trial.phase in ("bus", "ready", "motion", "double", "turn"):
         assert bus.frames > 0, f"the bus was open, yet no WHEEL_COMMAND: {where}"
     if trial.phase in ("motion", "double", "turn"):
         assert bus.enabled_frames > 0, f"never moving: {where}"

@@ -56,6 +56,27 @@ def catches(pid: int, number: int) -> bool:
     return False
 
 
+def connected_to(pid: int, port: int) -> bool:
+    """True once process ``pid`` holds an established TCP connection to 127.0.0.1:``port``
+    (its socket inodes in /proc/PID/fd matched against /proc/net/tcp)."""
+    inodes = set()
+    try:
+        for entry in Path(f"/proc/{pid}/fd").iterdir():
+            with contextlib.suppress(OSError):
+                target = os.readlink(entry)
+                if target.startswith("socket:["):
+                    inodes.add(target[8:-1])
+        table = Path("/proc/net/tcp").read_text().splitlines()[1:]
+    except OSError:
+        return False
+    for line in table:
+        fields = line.split()
+        remote, state, inode = fields[2], fields[3], fields[9]
+        if state == "01" and inode in inodes and int(remote.split(":")[1], 16) == port:
+            return True
+    return False
+
+
 class NotifyListener:
     """The unix datagram socket a controller's NOTIFY_SOCKET points to."""
 

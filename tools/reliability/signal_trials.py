@@ -10,6 +10,8 @@ when it sent nothing at all. Phases:
 
 - ``startup``: as soon as the controller catches SIGTERM (from /proc), plus 0–0.3 s:
   imports, configuration, fuzzy table, bus connect — before READY=1;
+- ``bus``: the controller's TCP connection to the hub is established (from /proc), plus
+  0–50 ms: the socketcand handshake, the runtime's set-up, before READY=1;
 - ``ready``: READY=1, plus 0–0.2 s;
 - ``motion``: the first enabled WHEEL_COMMAND above 0.2 m/s, plus 0–1.5 s;
 - ``double``: as ``motion``, and the same signal again 0–20 ms later (during the stop
@@ -57,14 +59,16 @@ from tools.reliability.controller_process import (
     NotifyListener,
     bus_commands,
     catches,
+    connected_to,
     recorder_commands,
     rowpilot,
     stop_process,
     wait_exit,
 )
 
-PHASES = ("startup", "ready", "motion", "double")
-OFFSETS_S = {"interpreter": (0.0, 0.06), "startup": (0.0, 0.3), "ready": (0.0, 0.2),
+PHASES = ("startup", "bus", "ready", "motion", "double")
+OFFSETS_S = {"interpreter": (0.0, 0.06), "startup": (0.0, 0.3), "bus": (0.0, 0.05),
+             "ready": (0.0, 0.2),
              "motion": (0.0, 1.5), "double": (0.0, 1.5), "turn": (0.0, 2.5)}
 SECOND_SIGNAL_S = (0.0, 0.02)
 MOVING_MPS = 0.2
@@ -248,6 +252,13 @@ class TrialBench:
         if phase == "startup":
             deadline = time.monotonic() + PHASE_DEADLINE_S
             while not catches(controller.pid, signal.SIGTERM):
+                if controller.poll() is not None or time.monotonic() > deadline:
+                    return False
+                time.sleep(0.0005)
+            return True
+        if phase == "bus":
+            deadline = time.monotonic() + PHASE_DEADLINE_S
+            while not connected_to(controller.pid, self.hub.port):
                 if controller.poll() is not None or time.monotonic() > deadline:
                     return False
                 time.sleep(0.0005)
