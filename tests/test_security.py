@@ -21,7 +21,7 @@ from drivers.motor_driver import MotorDriver
 from firmware.fault_monitor import Fault
 from firmware.runtime import Runtime
 from firmware.supervisor import OperatorCommand, SupervisorState
-from tools.reliability.flood_loop import run_flood
+from tools.reliability.flood_loop import failures, run_flood
 
 START_INDEX = 3
 CYCLES = 300
@@ -262,6 +262,7 @@ FLOOD_RATE = 40_000.0  # ten times a 500 kbit/s bus
 def test_a_flood_at_ten_times_bus_capacity_does_not_starve_the_loop() -> None:
     result = run_flood(FLOOD_SECONDS, FLOOD_RATE)
     config = make_config()
+    assert failures(result, config) == []
     # the flood happened, and every one of its frames was filtered out before the runtime
     assert result.flood_fps > 10_000
     assert result.filtered_frames >= result.flood_frames - result.final_queue_depth

@@ -337,6 +337,36 @@ def run_flood(duration_s: float = 10.0, rate_fps: float = BUS_CAPACITY_FPS * FLO
     return result
 
 
+def failures(result: FloodResult, config: RuntimeConfig | None = None) -> list[str]:
+    """The behaviour that must hold under the flood (empty: it held).
+
+    Input age: the runtime ages a frame from the cycle that consumed it, so a frame that
+    waited in a queue is older than the runtime believes by that wait; without a backlog
+    behind the flood the wait is at most the longest time the loop did not run.
+    """
+    config = config or RuntimeConfig()
+    period_ms = 1e3 / config.loop.rate_hz
+    slack_ms = result.max_cycle_gap_ms + period_ms
+    checks = (
+        (result.max_frames_handled <= config.loop.max_frames_per_cycle,
+         f"a cycle handled {result.max_frames_handled} frames"),
+        (result.flood_frames == 0
+         or result.final_queue_depth < 0.05 * result.flood_frames,
+         f"receive queue left at {result.final_queue_depth}"),
+        (result.cycles >= 0.5 * result.nominal_cycles,
+         f"only {result.cycles} of {result.nominal_cycles} cycles ran"),
+        (result.perception_cycles_used >= 0.8 * result.perception_cycles_sent,
+         f"{result.perception_cycles_used} of {result.perception_cycles_sent} perception "
+         f"cycles used"),
+        (result.max_motor_age_moving_ms <= config.timeouts.motor_status_s * 1e3 + slack_ms,
+         f"moved on a WHEEL_STATUS {result.max_motor_age_moving_ms:.0f} ms old"),
+        (result.max_perception_age_moving_ms <= config.timeouts.perception_s * 1e3 + slack_ms,
+         f"moved on a perception cycle {result.max_perception_age_moving_ms:.0f} ms old"),
+        (result.rejected_frames == 0, f"{result.rejected_frames} valid frames rejected"),
+    )
+    return [message for held, message in checks if not held]
+
+
 def format_result(result: FloodResult) -> str:
     return "\n".join((
         f"flood: {result.duration_s:g} s of the real service loop on a virtual bus",
@@ -379,7 +409,10 @@ def main(argv: list[str] | None = None) -> int:
     if arguments.json:
         with open(arguments.json, "w", encoding="utf-8") as output:
             json.dump(dataclasses.asdict(result), output, indent=1)
-    return 1 if result.stale_moving_cycles else 0
+    problems = failures(result)
+    for problem in problems:
+        print("FAIL " + problem, file=sys.stderr)
+    return 1 if problems else 0
 
 
 if __name__ == "__main__":
