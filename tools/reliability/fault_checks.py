@@ -231,20 +231,45 @@ class _Evaluation:
 
     # -- recovery ---------------------------------------------------------------------------
     def reaches(self, start: int, state: NavState | None) -> int:
-        """First cycle from ``start`` in ``state`` (any motion state if None) and moving;
-        -1 when never, or when it is not in the expected corridor."""
+        """First cycle from ``start`` in ``state`` (any motion state if None) and moving."""
         def moving_in(index: int) -> bool:
             in_state = (self.obs.nav_state[index] == state if state is not None
                         else self.obs.nav_state[index] in MOTION_STATES)
             return in_state and _moving(self.obs, index)
-        found = _first(range(max(start, 0), len(self.obs.time)), moving_in)
-        corridor = self.scenario.expect.then_corridor
-        if found >= 0 and corridor is not None:
+        return _first(range(max(start, 0), len(self.obs.time)), moving_in) if start >= 0 else -1
+
+    def reaches_then(self, start: int) -> int:
+        """``then_state`` reached from ``start`` (in ``then_corridor`` if set); -1 if not."""
+        expect = self.scenario.expect
+        found = self.reaches(start, expect.then_state)
+        self.check(f"reaches {expect.then_state.name if expect.then_state else 'a motion'}",
+                   found >= 0)
+        if found >= 0 and expect.then_corridor is not None:
             # the corridor the pass is lined up with when it starts (in the headland)
             where = math.floor(self.obs.y[found] / self.config.field.spacing)
             self.figures["then_corridor"] = where
-            self.check(f"then in corridor {corridor}", where == corridor)
+            self.check(f"then in corridor {expect.then_corridor}", where == expect.then_corridor)
         return found
+
+    def resumes(self, start: int) -> str:
+        """After recovery the first motion is ``resume_state`` (else ``then_state``) and the
+        run reaches ``then_state``; the observation in words."""
+        expect, obs = self.scenario.expect, self.obs
+        first = self.reaches(start, None)
+        wanted = expect.resume_state or expect.then_state
+        if first < 0:
+            self.check("moves again", False)
+            return "never moves again"
+        state = NavState(obs.nav_state[first])
+        if wanted is not None:
+            self.check(f"resumes in {wanted.name}", state == wanted)
+        text = f"{state.name} moving +{obs.time[first] - obs.time[start]:.2f} s"
+        reached = self.reaches_then(first)
+        if reached >= 0 and expect.then_state is not None and expect.then_state != state:
+            text += f", {expect.then_state.name} at {obs.time[reached]:.1f} s"
+        if "then_corridor" in self.figures:
+            text += f" (corridor {self.figures['then_corridor']})"
+        return text
 
     def recovery(self) -> None:
         expect, obs = self.scenario.expect, self.obs
@@ -253,20 +278,18 @@ class _Evaluation:
         if recovery is Recovery.CONTINUES:
             self.no_stop()
             if expect.then_state is not None:
-                reached = self.reaches(onset_index, expect.then_state)
-                self.check(f"reaches {expect.then_state.name}", reached >= 0)
+                reached = self.reaches_then(onset_index)
                 if reached >= 0:
-                    self.notes.append(f"{expect.then_state.name} at {obs.time[reached]:.2f} s")
+                    self.notes.append(f"{expect.then_state.name} at {obs.time[reached]:.1f} s"
+                                      f" (corridor {self.figures.get('then_corridor', '?')})")
             return
         if recovery is Recovery.REENTRY:
             initial = _first(range(max(onset_index, 0), len(obs.time)),
                              lambda index: obs.nav_state[index] == NavState.INITIAL)
-            resumed = self.reaches(initial, expect.then_state) if initial >= 0 else -1
-            self.check("INITIAL, then resumes", initial >= 0 and resumed >= 0)
-            if initial >= 0 and resumed >= 0:
+            self.check("INITIAL", initial >= 0)
+            if initial >= 0:
                 self.notes.append(f"INITIAL at {obs.time[initial]:.3f} s, "
-                                  f"{NavState(obs.nav_state[resumed]).name} moving "
-                                  f"+{obs.time[resumed] - obs.time[initial]:.2f} s")
+                                  f"{self.resumes(initial)}")
             return
         if recovery is Recovery.SELF:
             self._self_clearing(onset_index)
@@ -286,19 +309,16 @@ class _Evaluation:
         cleared = held[-1] + 1
         ok = cleared < len(obs.time) and obs.cycle_time[cleared] >= self.fault.end - 1e-9
         self.check("clears by itself", ok)
+        if not ok:
+            return
         running = all(obs.supervisor[index] == SupervisorState.RUNNING
                       for index in range(cleared, len(obs.time)))
-        resumed = self.reaches(cleared, self.scenario.expect.then_state) if ok else -1
-        initial = ok and obs.nav_state[cleared] == NavState.INITIAL
-        self.check("INITIAL, then resumes", bool(initial and running and resumed >= 0))
-        if ok:
-            self.figures["cleared_after_fault_end_s"] = round(
-                obs.cycle_time[cleared] - self.fault.end, 3)
-            note = f"cleared {obs.cycle_time[cleared] - self.fault.end:+.2f} s after the fault"
-            if resumed >= 0:
-                note += (f", INITIAL → {NavState(obs.nav_state[resumed]).name} moving "
-                         f"+{obs.time[resumed] - obs.time[cleared]:.2f} s")
-            self.notes.append(note)
+        self.check("stays RUNNING", running)
+        self.check("re-enters INITIAL", obs.nav_state[cleared] == NavState.INITIAL)
+        self.figures["cleared_after_fault_end_s"] = round(
+            obs.cycle_time[cleared] - self.fault.end, 3)
+        self.notes.append(f"cleared {obs.cycle_time[cleared] - self.fault.end:+.2f} s after "
+                          f"the fault, INITIAL → {self.resumes(cleared)}")
 
     def _command_index(self, command: OperatorCommand, nth: int = 0) -> int:
         sent = [item for item in self.run.injections
@@ -322,18 +342,16 @@ class _Evaluation:
         start = self._command_index(OperatorCommand.START,
                                     1 if self._command_index(OperatorCommand.START, 1) >= 0
                                     else 0)
-        resumed = self.reaches(start, self.scenario.expect.then_state) if start >= 0 else -1
-        self.check("RESET + START runs again", resumed >= 0
-                   and obs.supervisor[resumed] == SupervisorState.RUNNING)
+        self.check("RESET + START runs again", start >= 0
+                   and obs.supervisor[start] == SupervisorState.RUNNING)
         note = "latched"
         if self._command_index(OperatorCommand.START, 1) >= 0:
             refused = self._command_index(OperatorCommand.START, 0)
             still = obs.supervisor[refused] == SupervisorState.ESTOP
             self.check("START refused while latched", still)
             note += ", START refused" if still else ", START accepted!"
-        if resumed >= 0:
-            note += (f"; RESET + START → {NavState(obs.nav_state[resumed]).name} moving "
-                     f"+{obs.time[resumed] - obs.time[start]:.2f} s")
+        if start >= 0:
+            note += f"; RESET + START → {self.resumes(start)}"
         self.notes.append(note)
 
     def _paused(self, onset_index: int) -> None:
@@ -349,13 +367,9 @@ class _Evaluation:
         cleared = obs.faults[resume - 1] & bits == 0
         self.check("PAUSED until RESUME", paused)
         self.check("fault clears with the keep-alive", cleared)
-        resumed = self.reaches(resume, self.scenario.expect.then_state)
-        self.check("RESUME runs again", resumed >= 0)
+        self.check("RESUME runs again", obs.supervisor[resume] == SupervisorState.RUNNING)
         note = "PAUSED, fault cleared before RESUME" if paused and cleared else "not held"
-        if resumed >= 0:
-            note += (f"; RESUME → {NavState(obs.nav_state[resumed]).name} moving "
-                     f"+{obs.time[resumed] - obs.time[resume]:.2f} s")
-        self.notes.append(note)
+        self.notes.append(f"{note}; RESUME → INITIAL → {self.resumes(resume)}")
 
     # -- what only some scenarios show ------------------------------------------------------
     def specific(self) -> None:

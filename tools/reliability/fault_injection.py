@@ -25,8 +25,9 @@ from dataclasses import dataclass, field
 import can
 import numpy as np
 
-from drivers.can_bus import CAN_ERROR_BUS_OFF
+from drivers.can_bus import CAN_ERROR_BUS_OFF, STANDARD_ID_MASK
 from drivers.e2e_crc import profile2_crc8
+from drivers.virtual_bus import CopyingVirtualBus
 from firmware.config_schema import BusConfig
 from firmware.nav_state import NavState
 from firmware.rate_keeper import RateKeeper
@@ -46,6 +47,13 @@ WHEEL_STATUS_ID = 0x210
 DATA_IDS = {0x010: 0x10, 0x100: 0x20, 0x101: 0x21, 0x102: 0x22, 0x210: 0x31}
 SENSOR_STATE_FAULT = 2
 STREAM_FAULTS = 6  # random stream of the injections (scenario_schema uses 1-5)
+# How the runtime's port keeps out frames on IDs it does not consume: not at all (the plain
+# bench: its peers send only those IDs), in BusPort before the drain budget (the service on
+# every interface but socketcan, whose kernel filters them), or in python-can's recv.
+PORT_FILTER_NONE = "none"
+PORT_FILTER_PORT = "port"
+PORT_FILTER_PYTHON_CAN = "python-can"
+PORT_FILTERS = (PORT_FILTER_NONE, PORT_FILTER_PORT, PORT_FILTER_PYTHON_CAN)
 CYCLE_WORK_S = 0.0002  # the stalled cycle's own work before the process blocks
 
 
@@ -406,9 +414,12 @@ class FaultBenchRun(BenchRun):
     """A bench run with injections; ``observation`` holds the peer side's view."""
 
     def __init__(self, scenario: ScenarioConfig, injections: Iterable[Injection],
-                 software_filter: bool = False) -> None:
+                 port_filter: str = PORT_FILTER_NONE) -> None:
+        if port_filter not in PORT_FILTERS:
+            raise ValueError(f"port_filter must be one of {PORT_FILTERS}, got {port_filter!r}")
         self.injections: list[Injection] = list(injections)
-        self.software_filter = software_filter
+        self.software_filter = port_filter == PORT_FILTER_PORT
+        self.python_can_filters = port_filter == PORT_FILTER_PYTHON_CAN
         self.observation = Observation()
         self.runtime_bus: can.BusABC | None = None
         self._state_since: tuple[int, float] = (-1, 0.0)
@@ -432,7 +443,17 @@ class FaultBenchRun(BenchRun):
     # -- hooks of BenchRun ---------------------------------------------------------------
     def _open_runtime_bus(self, bus_config: BusConfig, receive_ids: tuple[int, ...]
                           ) -> can.BusABC:
-        bus = _wrapped_bus(super()._open_runtime_bus(bus_config, receive_ids), self)
+        if self.python_can_filters:
+            # python-can filters in BusABC.recv, as it does for pcan, slcan, gs_usb (and
+            # kvaser with more than one filter): recv(0) returns None on a foreign frame.
+            filters = [{"can_id": frame_id, "can_mask": STANDARD_ID_MASK, "extended": False}
+                       for frame_id in receive_ids]
+            opened: can.BusABC = CopyingVirtualBus(channel=bus_config.channel,
+                                                   can_filters=filters,
+                                                   preserve_timestamps=True)
+        else:
+            opened = super()._open_runtime_bus(bus_config, receive_ids)
+        bus = _wrapped_bus(opened, self)
         self.runtime_bus = bus
         return bus
 
@@ -531,6 +552,6 @@ class FaultBenchRun(BenchRun):
 
 
 def run_with_faults(scenario: ScenarioConfig, injections: Iterable[Injection],
-                    software_filter: bool = False) -> tuple[BenchResult, FaultBenchRun]:
-    run = FaultBenchRun(scenario, injections, software_filter)
+                    port_filter: str = PORT_FILTER_NONE) -> tuple[BenchResult, FaultBenchRun]:
+    run = FaultBenchRun(scenario, injections, port_filter)
     return run.run(), run

@@ -30,6 +30,8 @@ from tools.bench.scenarios import load_scenario
 from tools.reliability.fault_injection import (
     PERCEPTION_IDS,
     PERCEPTION_STATUS_ID,
+    PORT_FILTER_NONE,
+    PORT_FILTER_PORT,
     WHEEL_STATUS_ID,
     CrcCorruption,
     ErrorFrames,
@@ -70,6 +72,7 @@ class Expectation:
     recovery: Recovery = Recovery.CONTINUES
     then_state: NavState | None = None  # the motion the run must reach after recovery
     then_corridor: int | None = None  # ... with the robot in this corridor
+    resume_state: NavState | None = None  # first motion after recovery (None: then_state)
     # The latest time of the first (0, 0) command: from the injections and the config.
     stop_deadline: Callable[[list[Injection], ScenarioConfig], float] | None = None
     stop_rule: str = ""  # the rule in words, for the table
@@ -85,7 +88,7 @@ class FaultScenario:
     max_sim_time_s: float
     start_x: float = MID_ROW_START_X
     overrides: dict[str, dict[str, Any]] = field(default_factory=dict)
-    software_filter: bool = False  # the runtime's port filters receive IDs as the service's
+    port_filter: str = PORT_FILTER_NONE  # how the runtime's port keeps foreign IDs out
     driver_stop: bool = False  # the controller cannot command: the driver's timeout stops
 
 
@@ -184,6 +187,16 @@ def _scenarios() -> list[FaultScenario]:
                       _dropout(0.5), PERCEPTION_STOP, max_sim_time_s=7.5),
         FaultScenario("perception-dropout-3s", "no perception frames for 3 s mid-row",
                       _dropout(3.0), PERCEPTION_STOP, max_sim_time_s=10.0),
+        FaultScenario(
+            "perception-dropout-0.5s-mid-turn", "no perception frames for 0.5 s in Turn Begin",
+            lambda seed: [PeerFrameDrop(PERCEPTION_IDS, duration=0.5,
+                                        trigger=Trigger(NavState.LEFT_TURN_BEGIN, 1.0))],
+            dataclasses.replace(
+                PERCEPTION_STOP, then_state=NavState.BACKWARD, then_corridor=1,
+                resume_state=NavState.LEFT_TURN_BEGIN,
+                text="PERCEPTION_TIMEOUT, (0, 0); clears, INITIAL resumes Turn Begin, which "
+                     "completes into the next corridor"),
+            max_sim_time_s=27.0, start_x=TURN_START_X),
         FaultScenario(
             "frozen-perception-counter", "perception Counter stuck for 1 s (valid CRC)",
             lambda seed: [PerceptionRewrite("frozen-counter", duration=1.0, trigger=MID_ROW)],
@@ -297,7 +310,7 @@ def _scenarios() -> list[FaultScenario]:
                                      trigger=MID_ROW)],
             Expectation(text="filtered before the drain budget (as the service's port): every "
                              "cycle at its time, ≤ max_frames_per_cycle, no backlog, no fault"),
-            max_sim_time_s=5.5, software_filter=True),
+            max_sim_time_s=5.5, port_filter=PORT_FILTER_PORT),
         FaultScenario(
             "frame-flood-10x-own-id",
             "40,000 frames/s with a wrong CRC on PERCEPTION_STATUS's ID for 1 s",
@@ -310,7 +323,7 @@ def _scenarios() -> list[FaultScenario]:
                         text="≤ max_frames_per_cycle per cycle, the rest queued (FIFO): "
                              "BAD_FRAMES, (0, 0) until the backlog is drained and a window "
                              "is quiet; INITIAL → FORWARD"),
-            max_sim_time_s=14.0, software_filter=True),
+            max_sim_time_s=14.0, port_filter=PORT_FILTER_PORT),
         FaultScenario(
             "lost-cycle-mid-row", "one perception cycle never arrives, mid-row",
             lambda seed: [LostPerceptionCycle(trigger=MID_ROW)],
@@ -338,7 +351,7 @@ def _scenarios() -> list[FaultScenario]:
             lambda seed: [PerceptionRewrite("empty-cycle", cycles=20,
                                             trigger=Trigger(NavState.LEFT_TURN_MID, 1.5))],
             Expectation(recovery=Recovery.REENTRY, then_state=NavState.BACKWARD,
-                        then_corridor=1,
+                        then_corridor=1, resume_state=NavState.LEFT_TURN_MID,
                         text="INITIAL (0, 0); re-entry resumes Turn Mid, the turn completes "
                              "into the next corridor (not the old one)"),
             max_sim_time_s=28.0, start_x=TURN_START_X),

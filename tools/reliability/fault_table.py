@@ -32,7 +32,7 @@ def run_scenario(scenario: FaultScenario, seed: int = DEFAULT_SEED) -> Verdict:
     """One scenario on one seed: the bench run with its injections, then the checks."""
     config = scenario_config(scenario, seed)
     started = time.perf_counter()
-    result, run = run_with_faults(config, scenario.build(seed), scenario.software_filter)
+    result, run = run_with_faults(config, scenario.build(seed), scenario.port_filter)
     verdict = evaluate(scenario, config, result, run)
     verdict.figures["seed"] = seed
     verdict.figures["sim_time_s"] = result.metrics.sim_time_s
