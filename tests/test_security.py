@@ -12,6 +12,7 @@ import random
 from collections.abc import Callable
 
 import can
+import pytest
 from runtime_test_support import PERIOD, CycleOutput, RuntimeRig, make_config, moving, stopped
 
 from drivers.can_database import load_database
@@ -283,3 +284,30 @@ def test_a_flood_at_ten_times_bus_capacity_does_not_starve_the_loop() -> None:
     assert result.max_motor_age_moving_ms <= config.timeouts.motor_status_s * 1e3 + slack_ms
     assert result.max_perception_age_moving_ms <= config.timeouts.perception_s * 1e3 + slack_ms
     assert result.rejected_frames == 0
+
+
+# -- known limitation: input age is counted from consumption, not arrival -------------------
+STALL_CYCLES = 50  # a 500 ms stall of the loop (GIL, scheduler, swap)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "Runtime.receive stamps a frame with the cycle that consumes it, so frames that waited "
+    "in the receive queue look fresh: after a 500 ms stall the first cycle takes the 64 "
+    "oldest queued frames (newest WHEEL_STATUS among them 200 ms old, timeout 100 ms) and moves on "
+    "them. See docs/reliability/security.md"))
+def test_after_a_loop_stall_the_oldest_queued_inputs_do_not_move_the_robot() -> None:
+    with RuntimeRig() as rig:
+        rig.start_moving()
+        stall_start = rig.now
+        for _ in range(STALL_CYCLES):  # the peers go on sending, no cycle runs
+            for message in rig.peer_frames(rig.index * PERIOD):
+                rig.send(message)
+            rig.index += 1
+        now = rig.index * PERIOD
+        rig.runtime.cycle(now)
+        output = rig.collect()
+        consumed = rig.runtime.frames_received
+        assert now - stall_start >= STALL_CYCLES * PERIOD and consumed > 0
+        # the 64 oldest frames were sent in the first ~32 cycles of the stall: the newest
+        # WHEEL_STATUS among them is older than timeouts.motor_status_s
+        assert not moving(output)
