@@ -52,6 +52,10 @@ class CountingHub(LoopbackHub):
         self.frames_received = 0
         self._count_lock = threading.Lock()
 
+    def __enter__(self) -> CountingHub:
+        self.start()
+        return self
+
     def _serve(self, client: _Client) -> None:
         with self._count_lock:  # before the hub's hello: a client that opened the bus got it
             self.connections += 1
@@ -132,7 +136,7 @@ def run_in_process(mutation: Mutation, path: Path) -> Outcome:
                 exit_code = main(_arguments(mutation, path, hub.port))
         except SystemExit as stop:  # argparse
             exit_code = stop.code if isinstance(stop.code, int) else 1
-        except Exception:  # noqa: BLE001 - a crash is a finding, reported as a traceback
+        except Exception:  # a crash is a finding: reported as a traceback
             import traceback
 
             error.write(traceback.format_exc())

@@ -375,9 +375,9 @@ class ConfigFuzzer:
 
     def section_wrong_type(self) -> Mutation:
         section = self.random.choice(list(self.base))
-        value = self.random.choice([list(self.base[section].values())[:2], 5, "on", True,
-                                    [self.base[section]]])
-        document = copy.deepcopy(self.base)
+        value: Any = self.random.choice([list(self.base[section].values())[:2], 5, "on", True,
+                                         [self.base[section]]])
+        document: dict[str, Any] = copy.deepcopy(self.base)
         document[section] = value
         return self._make("section_wrong_type", section, f"section {section} = {value!r}"[:120],
                           document, "expected a mapping (section)")
@@ -479,7 +479,7 @@ class ConfigFuzzer:
 
     def deep_nesting(self) -> Mutation:
         # the YAML composer gives up near 500 levels; deeper only costs parse time
-        depth = self.random.choice([600, 800])
+        depth = self.random.choice([600, 700])
         setting = self._pick(lambda item: True)
         opening, closing = self.random.choice([("[", "]"), ("{a: ", "}")])
         raw = opening * depth + closing * depth
@@ -553,9 +553,9 @@ class ConfigFuzzer:
         return self._accept("valid.missing_section", f"section {section} left out", document)
 
     def valid_empty_section(self) -> Mutation:
-        document = copy.deepcopy(self.base)
+        document: dict[str, Any] = copy.deepcopy(self.base)
         section = self.random.choice(list(document))
-        value = self.random.choice([None, {}])
+        value: dict[str, Any] | None = self.random.choice([None, {}])
         document[section] = value
         return self._accept("valid.empty_section", f"section {section} = {value!r}", document)
 
