@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import logging
 
+import numpy as np
+
 from firmware.config_schema import FuzzyConfig
 from firmware.fuzzy_table import FuzzyTable
 
@@ -40,11 +42,12 @@ class FuzzyController:
         self._position_top = positions.size - 2
         self._orientation_top = orientations.size - 2
         self._row = positions.size
-        self._left: list[float] = [float(value) for value in table.left.reshape(-1)]
-        self._right: list[float] = [float(value) for value in table.right.reshape(-1)]
+        # tolist(): the same Python floats and bools as float()/bool() per element, made in
+        # C (a Python loop over 40,401 nodes took ~20 ms of `rowpilot run`'s start-up)
+        self._left: list[float] = table.left.reshape(-1).astype(np.float64).tolist()
+        self._right: list[float] = table.right.reshape(-1).astype(np.float64).tolist()
         self._cells = positions.size - 1
-        self._main_diagonal: list[bool] = [bool(flag) for flag in
-                                           table.main_diagonal.reshape(-1)]
+        self._main_diagonal: list[bool] = table.main_diagonal.reshape(-1).astype(bool).tolist()
         self.design_key = table.design_key
 
     def evaluate_into(self, position: float, orientation: float, out: list[float]) -> None:
