@@ -45,9 +45,21 @@ RESTARTING_FAULTS = (Fault.PERCEPTION_TIMEOUT | Fault.PERCEPTION_FAULT | Fault.M
 SENSOR_STATE_DEGRADED = 1
 SENSOR_STATE_FAULT = 2
 
-# Plain ints on the hot path: IntFlag arithmetic costs a Python call per operator. Every
-# combination is made once here, so publishing a value is a tuple index (no Fault() call).
-_FAULT_VALUES: tuple[Fault, ...] = tuple(Fault(value) for value in range(1 << len(Fault)))
+
+class _FaultValues(dict[int, Fault]):
+    """Plain int -> Fault, each combination made once, the first time it occurs.
+
+    Plain ints on the hot path: IntFlag arithmetic costs a Python call per operator, and so
+    does Fault(value); publishing a value is one dict lookup. Made on demand: all 1,024
+    combinations up front took ~10-20 ms of `rowpilot run`'s start-up.
+    """
+
+    def __missing__(self, value: int) -> Fault:
+        fault = self[value] = Fault(value)
+        return fault
+
+
+_FAULT_VALUES = _FaultValues({int(fault): fault for fault in (Fault.NONE, *Fault)})
 _PERCEPTION_TIMEOUT = int(Fault.PERCEPTION_TIMEOUT)
 _PERCEPTION_FAULT = int(Fault.PERCEPTION_FAULT)
 _PERCEPTION_BITS = _PERCEPTION_TIMEOUT | _PERCEPTION_FAULT
