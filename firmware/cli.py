@@ -78,7 +78,10 @@ def _fuzzy_surface_command(arguments: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(perf_arguments: bool = True) -> argparse.ArgumentParser:
+    """The parser; ``perf_arguments=False`` leaves out the options of `perf` (``main`` does
+    so unless "perf" is among the arguments: they import the suite, which `run` never needs
+    and which cost its start-up ~10 ms)."""
     parser = argparse.ArgumentParser(prog="rowpilot", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"rowpilot {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true",
@@ -124,9 +127,10 @@ def build_parser() -> argparse.ArgumentParser:
     replay.set_defaults(handler=_replay_command)
 
     perf = commands.add_parser("perf", help="the performance suite (figures vs their anchors)")
-    from tools.perf.perf_command import add_arguments as add_perf_arguments
+    if perf_arguments:
+        from tools.perf.perf_command import add_arguments as add_perf_arguments
 
-    add_perf_arguments(perf)
+        add_perf_arguments(perf)
     perf.set_defaults(handler=_perf_command)
 
     config = commands.add_parser("config", help="print the default configuration")
@@ -146,7 +150,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    arguments = build_parser().parse_args(argv)
+    words = sys.argv[1:] if argv is None else list(argv)
+    arguments = build_parser(perf_arguments="perf" in words).parse_args(words)
     if arguments.command != "run":
         # Offline commands print their own report; the runtime's log is opt-in there.
         logging.basicConfig(level=logging.INFO if arguments.verbose else logging.ERROR,
