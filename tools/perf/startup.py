@@ -13,12 +13,15 @@ The fuzzy table comes from the cache (``firmware.fuzzy_cache``): the cache is wa
 this process first (compiled and written once if the design is new), then one untimed
 spawn of each command warms the page cache and the ``.pyc`` files. Every timed start of
 `rowpilot run` therefore reads the cached table, as a service restart on the vehicle does.
+Bytecode: see ``bytecode_environment``; the ratio without a bytecode cache (this machine's
+environment as it is) is reported in the details.
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+import tempfile
 import time
 
 from firmware.config_schema import RuntimeConfig
@@ -37,10 +40,26 @@ ANCHOR_ARGUMENTS = ("-c", "import can, cantools, numpy, yaml\n"
                     "b'READY=1', os.environ['NOTIFY_SOCKET'])")
 
 
-def time_to_ready(listener: NotifyListener, arguments: tuple[str, ...]) -> float:
+def bytecode_environment(listener: NotifyListener, cache: str | None) -> dict[str, str]:
+    """The spawn environment: NOTIFY_SOCKET, and with ``cache`` a bytecode cache there.
+
+    This machine's environment sets PYTHONDONTWRITEBYTECODE=1 and the project is an
+    editable install: without a cache, every start compiles the project's modules from
+    source (site-packages have their ``.pyc`` from pip). An installed service has
+    bytecode for every module; PYTHONPYCACHEPREFIX gives both commands that, filled by the
+    warm-up spawns.
+    """
+    environment = listener.environment()
+    if cache is not None:
+        environment.pop("PYTHONDONTWRITEBYTECODE", None)
+        environment["PYTHONPYCACHEPREFIX"] = cache
+    return environment
+
+
+def time_to_ready(listener: NotifyListener, arguments: tuple[str, ...],
+                  environment: dict[str, str]) -> float:
     """Seconds from spawning ``python ARGUMENTS`` to its READY=1; the process is stopped."""
     listener.drain()
-    environment = listener.environment()
     started = time.monotonic()
     process = spawn(arguments, environment)
     try:
@@ -60,20 +79,32 @@ def warm_fuzzy_cache() -> str:
     return str(path)
 
 
-def measure(runs: int, quick: bool) -> list[Measurement]:
-    cache = warm_fuzzy_cache()
+def timed_pairs(listener: NotifyListener, environment: dict[str, str], runs: int
+                ) -> tuple[list[float], list[float]]:
+    """(firmware s, anchor s) per pair, after one untimed spawn of each."""
     firmware_s: list[float] = []
     anchor_s: list[float] = []
-    with NotifyListener() as listener:
-        time_to_ready(listener, RUN_ARGUMENTS)  # warm-up, not counted
-        time_to_ready(listener, ANCHOR_ARGUMENTS)
-        for run in range(runs):
-            if run % 2:
-                firmware_s.append(time_to_ready(listener, RUN_ARGUMENTS))
-                anchor_s.append(time_to_ready(listener, ANCHOR_ARGUMENTS))
-            else:
-                anchor_s.append(time_to_ready(listener, ANCHOR_ARGUMENTS))
-                firmware_s.append(time_to_ready(listener, RUN_ARGUMENTS))
+    time_to_ready(listener, RUN_ARGUMENTS, environment)  # warm-up, not counted
+    time_to_ready(listener, ANCHOR_ARGUMENTS, environment)
+    for run in range(runs):
+        if run % 2:
+            firmware_s.append(time_to_ready(listener, RUN_ARGUMENTS, environment))
+            anchor_s.append(time_to_ready(listener, ANCHOR_ARGUMENTS, environment))
+        else:
+            anchor_s.append(time_to_ready(listener, ANCHOR_ARGUMENTS, environment))
+            firmware_s.append(time_to_ready(listener, RUN_ARGUMENTS, environment))
+    return firmware_s, anchor_s
+
+
+def measure(runs: int, quick: bool) -> list[Measurement]:
+    cache = warm_fuzzy_cache()
+    with NotifyListener() as listener, \
+            tempfile.TemporaryDirectory(prefix="rowpilot-pycache-") as bytecode:
+        firmware_s, anchor_s = timed_pairs(listener, bytecode_environment(listener, bytecode),
+                                           runs)
+        # as this machine's environment gives it (no bytecode cache for the project)
+        uncached_firmware_s, uncached_anchor_s = timed_pairs(
+            listener, bytecode_environment(listener, None), 1 if quick else 3)
     ratios = tuple(firmware / anchor for firmware, anchor in zip(firmware_s, anchor_s,
                                                                  strict=True))
     details: dict[str, float | str] = {
@@ -81,7 +112,11 @@ def measure(runs: int, quick: bool) -> list[Measurement]:
         "import_deps_ms_median": statistics.median(anchor_s) * 1e3,
         "run_to_ready_ms_min": min(firmware_s) * 1e3,
         "import_deps_ms_min": min(anchor_s) * 1e3,
+        "ratio_without_bytecode_cache_median": statistics.median(
+            firmware / anchor for firmware, anchor in zip(uncached_firmware_s,
+                                                          uncached_anchor_s, strict=True)),
         "fuzzy_cache": f"warm ({cache})",
+        "bytecode": "cached (PYTHONPYCACHEPREFIX, both commands)",
     }
     return [Measurement(
         "startup_ratio_vs_import_deps", ratios, "ratio", Goal("at_most", 1.3),
