@@ -46,7 +46,7 @@ QUANTUM = 0.001 + 1e-9  # WHEEL_COMMAND resolution, m/s
 MOTION_STATES = PASS_STATES + TURN_MID_STATES + ROTATION_STATES
 TURN_STATES = TURN_BEGIN_STATES + TURN_MID_STATES + TURN_MERGE_STATES
 HELD_SUPERVISOR = (SupervisorState.PAUSED, SupervisorState.FAULT, SupervisorState.ESTOP)
-NO_STOP_WINDOW_S = 1.0  # CONTINUES: no fault-caused (0, 0) this long after the onset
+NO_STOP_WINDOW_S = 1.0  # CONTINUES: no (0, 0) in a motion state this long after the onset
 
 
 @dataclass(slots=True)
@@ -219,7 +219,9 @@ class _Evaluation:
     def no_stop(self) -> None:
         obs = self.obs
         onset = self.fault.onset if math.isfinite(self.fault.onset) else self.fault.start
-        begin, end = self.index_at(onset), self.index_at(onset + NO_STOP_WINDOW_S)
+        begin = max(self.index_at(onset), self.running_from())  # not before START
+        window = max(NO_STOP_WINDOW_S, self.fault.duration)  # a whole-run fault: the run
+        end = self.index_at(obs.cycle_time[begin] + window) if begin >= 0 else -1
         end = end if end >= 0 else len(obs.time)
         stops = sum(1 for index in range(max(begin, 0), end)
                     if obs.delivered[index] and _zero(obs, index)
@@ -227,7 +229,8 @@ class _Evaluation:
         held = sum(1 for index in range(max(begin, 0), end)
                    if obs.supervisor[index] != SupervisorState.RUNNING)
         self.check("no stop", stops == 0 and held == 0)
-        self.notes.append("no stop" if stops == 0 and held == 0 else f"{stops} stop cycles")
+        self.notes.append("no stop" if stops == 0 and held == 0 else
+                          f"{stops} stop cycles, {held} cycles not RUNNING")
 
     # -- recovery ---------------------------------------------------------------------------
     def reaches(self, start: int, state: NavState | None) -> int:
