@@ -53,10 +53,15 @@ def freeze_garbage_collector(config: RealtimeConfig) -> bool:
 
     The hot path allocates nothing that survives a cycle, so reference counting frees all
     of it; a collector pass would only add unpredictable pauses.
+
+    Only the young generations are collected first (the start-up's recent garbage, 1-4 ms).
+    A full collection found about 50 more objects (8 KB) of import-time garbage in the old
+    generation and cost 12-50 ms of start-up before READY on the 2-core machine; that
+    garbage stays frozen instead.
     """
     if not config.freeze_gc:
         return False
-    gc.collect()
+    gc.collect(1)
     gc.freeze()
     gc.disable()
     log.info("garbage collector frozen (%d objects) and disabled", gc.get_freeze_count())
