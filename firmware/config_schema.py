@@ -56,6 +56,16 @@ class BusConfig:
     reopen_backoff_max_s: float = setting(5.0, "longest delay between reopen attempts",
                                           low=0.1, high=60.0)
 
+    def validate(self, prefix: str) -> None:
+        """A channel no interface can open is refused here, not at the bus: an empty one or
+        one with a space made the socketcand handshake wait for ever (the fuzzer found it)."""
+        base = f"{prefix}." if prefix else ""
+        channel = self.channel
+        if not channel or len(channel) > 255 or not channel.isascii() or \
+                not channel.isprintable() or any(character.isspace() for character in channel):
+            raise ConfigError(f"{base}channel: {channel[:60]!r} is not a channel name "
+                              f"(1 to 255 printable ASCII characters, no spaces)")
+
 
 @dataclass(slots=True, frozen=True)
 class LoopConfig:

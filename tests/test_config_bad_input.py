@@ -84,3 +84,17 @@ def test_a_normal_date_is_still_a_wrong_type_not_a_string() -> None:
         parse_config("bus:\n  channel: 2026-01-01\n")
     assert parse_config("bus:\n  channel: '2026-01-01'\n").bus.channel == "2026-01-01"
     assert parse_config("") == RuntimeConfig()
+
+
+@pytest.mark.parametrize("channel", ['""', '"can 0"', '"can0\\t"', '"cän"', '"\\ud800"'])
+def test_a_channel_no_interface_can_open_is_refused(channel: str) -> None:
+    """An empty channel or one with a space made the socketcand handshake wait for ever
+    (`rowpilot run` hung before its loop); a non-ASCII one failed only at the bus."""
+    with pytest.raises(ConfigError, match=r"^robot\.yaml: bus\.channel: .* is not a channel name"):
+        parse_config(f"bus:\n  channel: {channel}\n", source="robot.yaml")
+
+
+@pytest.mark.parametrize("channel", ["can0", "vcan0", "PCAN_USBBUS1", "/dev/ttyACM0@115200",
+                                     "rowpilot-bench-17"])
+def test_usual_channels_stay_valid(channel: str) -> None:
+    assert parse_config(f"bus:\n  channel: {channel}\n").bus.channel == channel
