@@ -20,6 +20,7 @@ environment as it is) is reported in the details.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import tempfile
 import time
@@ -56,17 +57,28 @@ def bytecode_environment(listener: NotifyListener, cache: str | None) -> dict[st
     return environment
 
 
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of ``pid`` so far (``/proc/PID/stat``; also of a zombie)."""
+    with open(f"/proc/{pid}/stat", encoding="ascii") as stat:
+        fields = stat.read().rpartition(")")[2].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def time_to_ready(listener: NotifyListener, arguments: tuple[str, ...],
-                  environment: dict[str, str]) -> float:
-    """Seconds from spawning ``python ARGUMENTS`` to its READY=1; the process is stopped."""
+                  environment: dict[str, str]) -> tuple[float, float]:
+    """(wall s, CPU s) from spawning ``python ARGUMENTS`` to its READY=1; then stopped.
+
+    The CPU time is read when READY=1 arrives (the anchor is then exiting or a zombie, not
+    yet reaped); it is less disturbed by other jobs than the wall time, at 10 ms ticks."""
     listener.drain()
     started = time.monotonic()
     process = spawn(arguments, environment)
     try:
         ready = listener.wait_ready(process)
+        cpu = cpu_seconds(process.pid)
     finally:
         stop(process)
-    return ready - started
+    return ready - started, cpu
 
 
 def warm_fuzzy_cache() -> str:
@@ -80,41 +92,48 @@ def warm_fuzzy_cache() -> str:
 
 
 def timed_pairs(listener: NotifyListener, environment: dict[str, str], runs: int
-                ) -> tuple[list[float], list[float]]:
-    """(firmware s, anchor s) per pair, after one untimed spawn of each."""
-    firmware_s: list[float] = []
-    anchor_s: list[float] = []
+                ) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
+    """((wall s, CPU s) of the firmware, of the anchor) per pair, after one untimed spawn
+    of each."""
+    firmware: list[tuple[float, float]] = []
+    anchor: list[tuple[float, float]] = []
     time_to_ready(listener, RUN_ARGUMENTS, environment)  # warm-up, not counted
     time_to_ready(listener, ANCHOR_ARGUMENTS, environment)
     for run in range(runs):
         if run % 2:
-            firmware_s.append(time_to_ready(listener, RUN_ARGUMENTS, environment))
-            anchor_s.append(time_to_ready(listener, ANCHOR_ARGUMENTS, environment))
+            firmware.append(time_to_ready(listener, RUN_ARGUMENTS, environment))
+            anchor.append(time_to_ready(listener, ANCHOR_ARGUMENTS, environment))
         else:
-            anchor_s.append(time_to_ready(listener, ANCHOR_ARGUMENTS, environment))
-            firmware_s.append(time_to_ready(listener, RUN_ARGUMENTS, environment))
-    return firmware_s, anchor_s
+            anchor.append(time_to_ready(listener, ANCHOR_ARGUMENTS, environment))
+            firmware.append(time_to_ready(listener, RUN_ARGUMENTS, environment))
+    return firmware, anchor
+
+
+def _ratios(firmware: list[tuple[float, float]], anchor: list[tuple[float, float]],
+            index: int) -> list[float]:
+    return [mine[index] / max(theirs[index], 1e-3)
+            for mine, theirs in zip(firmware, anchor, strict=True)]
 
 
 def measure(runs: int, quick: bool) -> list[Measurement]:
     cache = warm_fuzzy_cache()
     with NotifyListener() as listener, \
             tempfile.TemporaryDirectory(prefix="rowpilot-pycache-") as bytecode:
-        firmware_s, anchor_s = timed_pairs(listener, bytecode_environment(listener, bytecode),
-                                           runs)
+        firmware, anchor = timed_pairs(listener, bytecode_environment(listener, bytecode), runs)
         # as this machine's environment gives it (no bytecode cache for the project)
-        uncached_firmware_s, uncached_anchor_s = timed_pairs(
+        uncached_firmware, uncached_anchor = timed_pairs(
             listener, bytecode_environment(listener, None), 1 if quick else 3)
-    ratios = tuple(firmware / anchor for firmware, anchor in zip(firmware_s, anchor_s,
-                                                                 strict=True))
+    ratios = tuple(_ratios(firmware, anchor, 0))
     details: dict[str, float | str] = {
-        "run_to_ready_ms_median": statistics.median(firmware_s) * 1e3,
-        "import_deps_ms_median": statistics.median(anchor_s) * 1e3,
-        "run_to_ready_ms_min": min(firmware_s) * 1e3,
-        "import_deps_ms_min": min(anchor_s) * 1e3,
+        "run_to_ready_ms_median": statistics.median(wall for wall, _ in firmware) * 1e3,
+        "import_deps_ms_median": statistics.median(wall for wall, _ in anchor) * 1e3,
+        "run_to_ready_ms_min": min(wall for wall, _ in firmware) * 1e3,
+        "import_deps_ms_min": min(wall for wall, _ in anchor) * 1e3,
+        "cpu_ratio_median": statistics.median(_ratios(firmware, anchor, 1)),
+        "run_cpu_ms_median": statistics.median(cpu for _, cpu in firmware) * 1e3,
+        "import_deps_cpu_ms_median": statistics.median(cpu for _, cpu in anchor) * 1e3,
         "ratio_without_bytecode_cache_median": statistics.median(
-            firmware / anchor for firmware, anchor in zip(uncached_firmware_s,
-                                                          uncached_anchor_s, strict=True)),
+            _ratios(uncached_firmware, uncached_anchor, 0)),
         "fuzzy_cache": f"warm ({cache})",
         "bytecode": "cached (PYTHONPYCACHEPREFIX, both commands)",
     }
