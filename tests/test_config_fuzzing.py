@@ -45,17 +45,22 @@ def test_mutations_are_refused_with_the_key_and_valid_ones_connect(tmp_path: Pat
     assert ways[("subprocess", "accepted")] == CI_VALID
     kinds = {outcome.kind for outcome in outcomes if outcome.verdict == "refused"}
     assert len(kinds) == len(ConfigFuzzer(1).refusing)
+    sampled = {outcome.kind for outcome in outcomes if outcome.way == "subprocess"
+               and outcome.verdict == "refused"}
+    assert len(sampled) == CI_SUBPROCESS  # different kinds
 
 
 def test_generator_is_seeded_and_labels_every_mutation() -> None:
-    first, again = ConfigFuzzer(7).generate(90, 9), ConfigFuzzer(7).generate(90, 9)
+    kinds = len(ConfigFuzzer(7).refusing)
+    first, again = ConfigFuzzer(7).generate(3 * kinds, 9), ConfigFuzzer(7).generate(3 * kinds, 9)
     assert [mutation.content for mutation in first] == [mutation.content for mutation in again]
     assert [mutation.content for mutation in first] != [
-        mutation.content for mutation in ConfigFuzzer(8).generate(90, 9)]
+        mutation.content for mutation in ConfigFuzzer(8).generate(3 * kinds, 9)]
     refusing = [mutation for mutation in first if not mutation.expected_accepted]
     assert Counter(mutation.kind for mutation in refusing) == {
         kind: 3 for kind in {mutation.kind for mutation in refusing}}
-    assert len({mutation.kind for mutation in refusing}) == 30
+    assert len({mutation.kind for mutation in refusing}) == kinds >= 30
+    assert len({mutation.kind for mutation in first if mutation.expected_accepted}) == 9
     # what the refusal must say: a key path, else a fragment (not YAML, not text, top level)
     assert all(mutation.key or mutation.message for mutation in refusing)
     assert {mutation.kind for mutation in refusing if mutation.key is None} == {

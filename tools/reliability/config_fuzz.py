@@ -22,6 +22,7 @@ import io
 import json
 import logging
 import os
+import random
 import signal
 import subprocess
 import sys
@@ -195,19 +196,34 @@ def write_file(mutation: Mutation, directory: Path) -> Path:
     return path
 
 
+def subprocess_sample_of(mutations: list[Mutation], size: int, seed: int) -> set[int]:
+    """Indices of ``size`` refusing mutations: one of each kind (kinds in a seeded order),
+    then a second of each, and so on."""
+    by_kind: dict[str, list[Mutation]] = defaultdict(list)
+    for mutation in mutations:
+        if not mutation.expected_accepted:
+            by_kind[mutation.kind].append(mutation)
+    kinds = sorted(by_kind)
+    random.Random(seed).shuffle(kinds)
+    chosen: list[int] = []
+    for turn in range(max((len(group) for group in by_kind.values()), default=0)):
+        chosen += [by_kind[kind][turn].index for kind in kinds if turn < len(by_kind[kind])]
+    return set(chosen[:size])
+
+
 def fuzz(count: int, seed: int, valid: int, subprocess_sample: int, jobs: int,
          directory: Path) -> list[Outcome]:
-    """Generate and check the mutations; the first ``subprocess_sample`` refusing ones (every
-    kind, as kinds come in turn) and every accepted one run as subprocesses."""
+    """Generate and check the mutations; ``subprocess_sample`` refusing ones (different
+    kinds) and every accepted one run as subprocesses, the rest in-process."""
     mutations = ConfigFuzzer(seed, cache_dir=str(directory / "fuzzy-cache")).generate(count,
                                                                                     valid)
     paths = {mutation.index: write_file(mutation, directory) for mutation in mutations}
-    in_subprocess = [mutation for mutation in mutations if mutation.expected_accepted]
-    refusing = [mutation for mutation in mutations if not mutation.expected_accepted]
-    in_subprocess += refusing[:subprocess_sample]
+    sample = subprocess_sample_of(mutations, subprocess_sample, seed)
+    in_subprocess = [mutation for mutation in mutations
+                     if mutation.expected_accepted or mutation.index in sample]
     warm_fuzzy_cache()
-    outcomes = [run_in_process(mutation, paths[mutation.index])
-                for mutation in refusing[subprocess_sample:]]
+    outcomes = [run_in_process(mutation, paths[mutation.index]) for mutation in mutations
+                if not mutation.expected_accepted and mutation.index not in sample]
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
         outcomes += pool.map(lambda mutation: run_subprocess(mutation, paths[mutation.index]),
                              in_subprocess)

@@ -113,7 +113,7 @@ class ConfigFuzzer:
             self.null_value, self.list_for_scalar, self.mapping_for_scalar,
             self.scalar_for_list, self.list_item_type, self.date_for_number,
             self.below_range, self.above_range, self.not_finite, self.huge_number,
-            self.bad_choice, self.misspelt_key, self.extra_key, self.unknown_section,
+            self.bad_choice, self.bad_channel, self.misspelt_key, self.extra_key, self.unknown_section,
             self.duplicate_key, self.duplicate_section, self.section_wrong_type,
             self.top_level_wrong_type, self.not_yaml, self.not_text, self.cross_field,
             self.unbuildable_value, self.deep_nesting, self.alias_bomb,
@@ -300,6 +300,13 @@ class ConfigFuzzer:
         if value in setting.choices:
             value = choice + "_"
         return self._set("bad_choice", setting, value, "is not allowed")
+
+    def bad_channel(self) -> Mutation:
+        setting = next(item for item in self.settings if item.path == "bus.channel")
+        raw = self.random.choice(['""', '"can 0"', '"can0\\n"', '"c\u00e4n"', '"\\ud800"',
+                                  '"' + "c" * 256 + '"'])
+        return self._make("bad_channel", setting.path, f"bus.channel = {raw[:20]}",
+                          self._replace_line(setting, raw), "not a channel name")
 
     # -- keys and sections ------------------------------------------------------------
     def _misspell(self, name: str, taken: set[str]) -> str:
