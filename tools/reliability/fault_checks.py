@@ -407,8 +407,12 @@ class _Evaluation:
             if drained_at >= 0:
                 self.figures["backlog_gone_after_flood_s"] = round(
                     obs.time[drained_at] - fault.end, 3)
-            self.notes.append(f"{fault.count} flood frames, ≤ {max(obs.drained)} drained/cycle, "
-                              f"backlog max {backlog}")
+            walls = sorted(obs.cycle_wall_s[index] for index in window)
+            if walls:
+                self.figures["flood_cycle_wall_p50_ms"] = round(walls[len(walls) // 2] * 1e3, 2)
+                self.figures["flood_cycle_wall_max_ms"] = round(walls[-1] * 1e3, 2)
+            self.notes.append(f"{fault.count} flood frames, every cycle at its time, "
+                              f"≤ {max(obs.drained)} drained/cycle, backlog max {backlog}")
         elif isinstance(fault, ErrorFrames):
             self.figures["error_frames_sent"] = fault.count
             self.figures["error_frames_counted"] = run.port.error_frames
@@ -425,7 +429,8 @@ class _Evaluation:
             # blocked right after a cycle: every deadline within the stall is skipped
             expected = round(fault.duration / self.period) - 1
             self.check("missed deadlines skipped", fault.overruns == expected)
-            self.notes.append(f"{fault.overruns} deadlines skipped")
+            self.notes.append(f"{fault.overruns} deadlines skipped, next cycle at "
+                              f"{fault.resumed_deadline:.2f} s (woke {fault.wake:.4f} s)")
 
 
 def evaluate(scenario: FaultScenario, config: ScenarioConfig, result: BenchResult,

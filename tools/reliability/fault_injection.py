@@ -19,6 +19,7 @@ simulated robot.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
@@ -408,6 +409,7 @@ class Observation:
     motor_fault_code: list[int] = field(default_factory=list)
     drained: list[int] = field(default_factory=list)  # frames the runtime took this cycle
     backlog: list[int] = field(default_factory=list)  # frames left in its receive queue
+    cycle_wall_s: list[float] = field(default_factory=list)  # wall time of the cycle's work
 
 
 class FaultBenchRun(BenchRun):
@@ -432,6 +434,7 @@ class FaultBenchRun(BenchRun):
         self._clock = _StallClock()
         self._keeper: RateKeeper | None = None
         self._deadline = 0.0
+        self._cycle_started = 0.0
         # After a latched fault the plain bench stops; keep running while commands are due.
         self._commands = [item for item in self.injections if isinstance(item, OperatorCommandAt)]
         super().__init__(scenario)
@@ -478,6 +481,7 @@ class FaultBenchRun(BenchRun):
         self._fire_triggers(now)
         for injection in self.injections:
             injection.before_cycle(now, self)
+        self._cycle_started = time.perf_counter()
         if self._keeper is None:
             return now
         self.runtime.timing.lagging = self._keeper.lagging
@@ -503,6 +507,7 @@ class FaultBenchRun(BenchRun):
         return round(clock.now() * MICROSECONDS)
 
     def _sample(self, now: float) -> None:
+        self.observation.cycle_wall_s.append(time.perf_counter() - self._cycle_started)
         BenchRun._sample(self, now)
         observation = self.observation
         command = self.motor.decoder.record
