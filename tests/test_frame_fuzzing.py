@@ -36,7 +36,6 @@ from tools.reliability.reference_validator import (
 
 CI_FRAMES = 100_000
 SEED = 1
-ROWPILOT = Path(sys.executable).with_name("rowpilot")
 
 
 @pytest.fixture(scope="module")
@@ -224,7 +223,8 @@ def test_rowpilot_replay_on_the_fuzzed_log_exits_0_and_counts_the_rejects(
         fuzz_run: tuple[FuzzReport, Path]) -> None:
     report, log_path = fuzz_run
     assert report.replay is not None
-    completed = subprocess.run([str(ROWPILOT), "replay", str(log_path), "--summary"],
+    completed = subprocess.run([sys.executable, "-m", "firmware.cli", "replay", str(log_path),
+                                "--summary"],
                                capture_output=True, text=True, timeout=120, check=False)
     assert completed.returncode == 0, completed.stderr
     assert "Traceback" not in completed.stderr + completed.stdout
