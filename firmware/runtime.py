@@ -20,6 +20,7 @@ import can
 from drivers.can_database import load_database
 from drivers.candump_log import CandumpWriter
 from drivers.controller_status import ControllerStatusEncoder
+from drivers.message_state import RejectReason
 from drivers.motor_driver import MotorDriver
 from drivers.operator_link import OperatorLink
 from drivers.perception_board import PerceptionBoard
@@ -51,6 +52,7 @@ class FramePort(Protocol):
 
 CONTROLLER_NODE = "CONTROLLER"
 _MOTOR_FAULT = int(Fault.MOTOR_FAULT)  # a plain int: IntFlag's & is a Python call per cycle
+_INCOMPLETE_CYCLE = int(RejectReason.INCOMPLETE_CYCLE)
 
 
 class NullPort:
@@ -167,9 +169,22 @@ class Runtime:
 
     @property
     def rejected_frames(self) -> int:
+        """Everything refused, by any reason, plus the dropped perception cycles (report)."""
         total = self.perception.dropped_cycles
         for rejects in self._reject_counters:
             total += sum(rejects)
+        return total
+
+    @property
+    def bad_frames(self) -> int:
+        """Frames refused for their own content (type, DLC, CRC, repeated counter, range):
+        what the bad-frame rate counts. The valid frames of a cycle that never completed
+        (INCOMPLETE_CYCLE) and the dropped cycle itself are the loss of one frame, which the
+        perception timeout covers; counted with them, one corrupted perception frame was four
+        "bad frames" and 1 % corruption raised BAD_FRAMES."""
+        total = 0
+        for rejects in self._reject_counters:
+            total += sum(rejects) - rejects[_INCOMPLETE_CYCLE]
         return total
 
     # -- one cycle ------------------------------------------------------------------------
@@ -247,7 +262,7 @@ class Runtime:
         inputs.motor_fault = feedback.fault
         inputs.operator_age = now - self.operator.command.receive_time
         inputs.loop_lagging = self.timing.lagging
-        inputs.rejected_frames_total = self.rejected_frames
+        inputs.rejected_frames_total = self.bad_frames
         inputs.bus_errors_total = self.port.send_failures + self.port.error_frames
         faults = self.faults.update(inputs, now)
         if self.faults.raised:
