@@ -25,6 +25,7 @@ from drivers.message_state import RejectReason
 from drivers.operator_link import OperatorLink
 from drivers.peer_encoders import OperatorPeer, PerceptionPeer, WheelStatusPeer
 from drivers.perception_board import LineModel
+from firmware.config_schema import RuntimeConfig
 from tools.reliability.frame_fuzz import failures
 from tools.reliability.frame_fuzzer import FD_LENGTHS, FrameFuzzer, FuzzKind
 from tools.reliability.fuzz_harness import FuzzReport, drivers_path, run_fuzz
@@ -207,6 +208,20 @@ def test_fuzzed_frames_raise_nothing_and_nothing_refused_is_accepted(
     assert drivers.kinds["FOREIGN_ID"].ignored == drivers.kinds["FOREIGN_ID"].generated
     runtime = report.paths["runtime"]
     assert runtime.supervisor_violations == 0 and runtime.unsafe_outputs == 0
+
+
+def test_the_service_receive_path_over_a_virtual_bus_decides_as_the_validator(
+        fuzz_run: tuple[FuzzReport, Path]) -> None:
+    report, _ = fuzz_run
+    bus = report.bus
+    assert bus is not None and bus.exceptions == 0, bus and bus.first_exception
+    assert bus.frames_sent == CI_FRAMES
+    assert bus.accepted == bus.validator_accepted
+    assert bus.rejects == bus.validator_rejects
+    assert bus.cycles == bus.validator_cycles > 1000
+    assert bus.error_frames == bus.error_frames_sent > 1000  # counted by the port, not a driver
+    assert bus.filtered_frames > 1000
+    assert bus.max_frames_per_cycle <= RuntimeConfig().loop.max_frames_per_cycle
 
 
 def test_the_replay_decides_as_the_validator(fuzz_run: tuple[FuzzReport, Path]) -> None:

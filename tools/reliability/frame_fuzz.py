@@ -38,6 +38,10 @@ def failures(report: FuzzReport) -> list[str]:
                              ("wheels commanded while not allowed", path.unsafe_outputs)):
             if value:
                 problems.append(f"{name}: {value} {label}")
+    if report.bus is not None and not report.bus.agrees:
+        problems.append("bus: decisions differ from the validator"
+                        + (f" ({report.bus.first_exception.splitlines()[-1]})"
+                           if report.bus.first_exception else ""))
     if report.replay is not None and not report.replay.agrees:
         problems.append("replay: decisions differ from the validator"
                         + (f" ({report.replay.exception.splitlines()[-1]})"
@@ -76,6 +80,18 @@ def format_report(report: FuzzReport) -> str:
                  f"a lenient assembler (interleaved cycles allowed) would complete "
                  f"{report.lenient_cycles:,} cycles instead of "
                  f"{report.paths['drivers'].validator_cycles:,}")
+    bus = report.bus
+    if bus is not None:
+        lines.append(
+            f"bus      {bus.frames_sent:,} frames over a virtual bus into BusPort and "
+            f"Runtime.cycle ({bus.runtime_cycles:,} cycles, at most {bus.max_frames_per_cycle} "
+            f"frames handled in one): exceptions {bus.exceptions}, {bus.filtered_frames:,} "
+            f"filtered by the port, error frames {bus.error_frames:,} counted by the port (of "
+            f"{bus.error_frames_sent:,}); accepted per message and rejects per reason "
+            f"{'equal to' if bus.agrees else 'DIFFERENT from'} the validator's; cycles "
+            f"{bus.cycles:,} (validator {bus.validator_cycles:,})")
+        if bus.first_exception:
+            lines.append("  first exception: " + bus.first_exception)
     replay = report.replay
     if replay is not None:
         if replay.exception:

@@ -1,12 +1,14 @@
 """Feeds a fuzzed frame stream through the drivers, the runtime and the replay, and judges
 every decision against the independent :class:`ReferenceValidator`.
 
-One pass over the stream drives three paths at once:
+One pass over the stream drives four paths at once:
 - ``drivers``: a fresh PerceptionBoard, MotorDriver and OperatorLink, every frame to all
   three (each must ignore the others' IDs);
 - ``runtime``: ``Runtime.receive(message, cycle_time)`` and ``Runtime.step`` at 100 Hz on a
   ``NullPort`` (the replay's lockstep: a frame is consumed by the first cycle at or after
   its timestamp);
+- ``bus``: sent on a python-can ``virtual`` bus into ``BusPort`` and ``Runtime.cycle`` (the
+  service's receive path; ``tools.reliability.fuzz_bus_path``), judged in aggregate;
 - the stream is also written to a candump log (``CandumpWriter``); ``replay`` then reads it
   back with the replay's ``LogSource`` and runs ``ReplayEngine`` (what ``rowpilot replay``
   runs), judged in aggregate against a second validator over the frames as read back.
@@ -38,6 +40,7 @@ from drivers.perception_board import LineModel, PerceptionBoard
 from firmware.config_schema import RuntimeConfig
 from firmware.runtime import NullPort, Runtime
 from tools.reliability.frame_fuzzer import FrameFuzzer, FuzzFrame, FuzzKind
+from tools.reliability.fuzz_bus_path import BusPath, BusReport
 from tools.reliability.reference_validator import FrameVerdict, ReferenceValidator, Verdict
 from tools.replay.log_input import LogSource
 from tools.replay.replay_engine import ReplayEngine
@@ -135,6 +138,7 @@ class FuzzReport:
     paths: dict[str, PathReport]
     replay: ReplayReport | None
     wall_s: float = 0.0
+    bus: BusReport | None = None  # the virtual bus → BusPort → Runtime.cycle path
     generated: dict[str, int] = field(default_factory=dict)  # frames per kind
     validator_accepted: int = 0
     validator_dropped_cycles: int = 0
@@ -383,6 +387,7 @@ def run_fuzz(frames: int, seed: int, log_path: Path | None = None,
 def _run(frames: int, seed: int, log_path: Path | None, replay_frames: int | None,
          config: RuntimeConfig, started: float) -> FuzzReport:
     runners = (drivers_path(), _runtime_path(config))
+    bus_path = BusPath(config)
     validator = ReferenceValidator()
     replay_limit = frames if replay_frames is None else min(replay_frames, frames)
     writer = CandumpWriter(log_path) if log_path is not None and replay_limit else None
@@ -394,11 +399,13 @@ def _run(frames: int, seed: int, log_path: Path | None, replay_frames: int | Non
                 accepted += 1
             if writer is not None and index < replay_limit:
                 writer.write(frame.message)
+            bus_path.feed(frame.message, verdict)  # sent (copied) before any restamp
             for runner in runners:  # the runtime path last: receive() restamps the frame
                 runner.feed(frame, verdict, validator.last_cycle)
     finally:
         if writer is not None:
             writer.close()
+        bus = bus_path.finish()
     replay = _replay(log_path, config) if writer is not None and log_path is not None else None
     drivers = runners[0].report
     return FuzzReport(frames, seed, {runner.report.name: runner.report for runner in runners},
@@ -406,4 +413,4 @@ def _run(frames: int, seed: int, log_path: Path | None, replay_frames: int | Non
                       generated={kind: tally.generated for kind, tally in drivers.kinds.items()},
                       validator_accepted=accepted,
                       validator_dropped_cycles=validator.dropped_cycles,
-                      lenient_cycles=validator.lenient_cycles)
+                      lenient_cycles=validator.lenient_cycles, bus=bus)
