@@ -151,6 +151,11 @@ def build_parser(perf_arguments: bool = True) -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     words = sys.argv[1:] if argv is None else list(argv)
+    if words[:1] == ["run"]:
+        # before anything else: a stop signal is a clean stop from here (firmware.service)
+        from firmware.stop_request import install_for_process
+
+        install_for_process()
     arguments = build_parser(perf_arguments="perf" in words).parse_args(words)
     if arguments.command != "run":
         # Offline commands print their own report; the runtime's log is opt-in there.

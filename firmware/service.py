@@ -24,7 +24,7 @@ from firmware import __version__
 from firmware.clock import Clock
 from firmware.errors import BusError
 from firmware.rate_keeper import RateKeeper
-from firmware.stop_request import STOP_SIGNALS, StopRequest
+from firmware.stop_request import STOP_SIGNALS, StopRequest, install_for_process
 
 if TYPE_CHECKING:  # imported by run_service once the stop signals are caught
     from firmware.config_schema import RuntimeConfig
@@ -127,7 +127,7 @@ def run_service(arguments: argparse.Namespace) -> int:
     the process has ended; on an error the handlers from before are back."""
     # First, before the heavy imports: a stop signal from here on is a clean stop, not
     # Python's default (SIGTERM kills with no last frame, SIGINT raises anywhere).
-    stop = StopRequest().install()
+    stop = install_for_process()  # installed by the CLI already when it saw `run` first
     try:
         result = _run_service(arguments, stop)
     except BaseException:

@@ -41,8 +41,11 @@ class StopRequest:
 
     def restore(self) -> None:
         """The handlers from before ``install()`` (a caller in the same process goes on)."""
+        global _PROCESS_REQUEST
         for number, handler in self._previous.items():
             signal.signal(number, handler)  # type: ignore[arg-type]
+        if _PROCESS_REQUEST is self:
+            _PROCESS_REQUEST = None
 
     @staticmethod
     def ignore_further() -> None:
@@ -53,3 +56,16 @@ class StopRequest:
     @property
     def signal_name(self) -> str:
         return signal.Signals(self.signal_number).name if self.signal_number else "none"
+
+
+_PROCESS_REQUEST: StopRequest | None = None
+
+
+def install_for_process() -> StopRequest:
+    """The process's one stop request, installed at the first call: `rowpilot run`'s main
+    calls it before parsing its arguments, the service again (the same request, so a
+    signal in between is not lost)."""
+    global _PROCESS_REQUEST
+    if _PROCESS_REQUEST is None:
+        _PROCESS_REQUEST = StopRequest().install()
+    return _PROCESS_REQUEST

@@ -156,3 +156,27 @@ def test_a_burst_of_signals_until_the_end_still_exits_0_after_the_stop_frames(
     assert controller.returncode == 0, (signals, output)
     assert summary.frames > 0 and summary.last is not None and summary.last.is_stop(), summary
     assert summary.last_valid and summary.rejected == 0, summary
+
+
+def test_the_cli_and_the_service_share_one_request_and_give_the_handlers_back(
+        tmp_path: Path) -> None:
+    """`run` installs the request before parsing; the service takes the same one (a signal
+    in between is kept); a refused configuration puts the caller's handlers back."""
+    from firmware.cli import main
+    from firmware.stop_request import install_for_process
+
+    before = {number: signal.getsignal(number) for number in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        first = install_for_process()
+        assert install_for_process() is first
+        first.restore()
+        assert install_for_process() is not first
+        install_for_process().restore()
+        assert {number: signal.getsignal(number) for number in before} == before
+        bad = tmp_path / "bad.yaml"
+        bad.write_text("loop:\n  rate_hz: 5\n")
+        assert main(["run", "--config", str(bad)]) == 2
+        assert {number: signal.getsignal(number) for number in before} == before
+    finally:
+        for number, handler in before.items():
+            signal.signal(number, handler)
