@@ -2,8 +2,10 @@
 
 Until a handler is installed, Python's defaults apply: SIGTERM kills the process (status
 -15, no last frame) and SIGINT raises KeyboardInterrupt wherever the start-up happens to be.
-The service installs this handler before its heavy imports, configuration, fuzzy table and
-bus; each start-up step checks ``requested``: before the bus is open it ends with exit 0 and
+The CLI installs this handler first thing when the command is ``run`` (the service again,
+the same request) — before the heavy imports, the configuration, the fuzzy table and the
+bus; only the interpreter's own start-up (and ``site``) comes before. Each start-up step
+checks ``requested``: before the bus is open it ends with exit 0 and
 nothing sent, after that the loop ends at once and sends its last frame (speeds 0, Enable 0).
 A signal that arrives during a blocking call (the bus's connect) only sets the flag: the
 call resumes (PEP 475) and the check after it sees the request.
