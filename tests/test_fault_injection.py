@@ -59,6 +59,14 @@ def test_fault_scenario(name: str) -> None:
     assert verdict.figures["plant_contacts"] == 0
 
 
+def test_one_percent_crc_corruption_on_the_seed_that_raised_bad_frames() -> None:
+    """Seed 4 corrupts 7 frames within one second; counted four times each (with the valid
+    frames of their cycles) they once raised BAD_FRAMES (tests/test_bad_frame_rate.py)."""
+    verdict = run_scenario(scenario_by_name("crc-corruption-1pct"), seed=4)
+    assert verdict.passed, verdict.observed
+    assert verdict.figures["faults"] == "none"
+
+
 def test_a_wrong_expectation_fails() -> None:
     """The checks are not vacuous: a 0.5 s dropout held to the 0.1 s expectation fails."""
     scenario = dataclasses.replace(scenario_by_name("perception-dropout-0.5s"),
