@@ -81,9 +81,9 @@ def test_memory_does_not_grow(report: SoakReport) -> None:
     assert report.rss_growth_kib <= RSS_GROWTH_LIMIT_KIB
     areas = {area.area: area for area in report.traced}
     assert set(areas) == {"firmware+drivers", "tools/bench"}
-    for area in areas.values():
-        assert area.second_blocks <= TRACE_BLOCKS_LIMIT, area.top
-        assert area.second_bytes <= TRACE_BYTES_LIMIT, area.top
+    product = areas["firmware+drivers"]
+    assert product.second_blocks <= TRACE_BLOCKS_LIMIT, product.top
+    assert product.second_bytes <= TRACE_BYTES_LIMIT, product.top
     # The first window did trace the hot path (its records exist), so 0 added means something.
     assert areas["firmware+drivers"].first_blocks > 0
 

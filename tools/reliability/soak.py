@@ -21,9 +21,12 @@ the thousands of 4-bit counter wraps), every perception cycle sent was published
 control cycle produced one CONTROLLER_STATUS and one WHEEL_COMMAND the bench accepted;
 every control cycle ran at its scheduled microsecond, the lagging flag never set, no fault
 (LOOP_OVERRUN or other) after START, the supervisor RUNNING throughout, no plant touched.
-With ``--trace-minutes M``, tracemalloc (firmware/ + drivers/, and tools/bench) must show
+With ``--trace-minutes M``, tracemalloc of the product (firmware/ + drivers/) must show
 no growth in the last M minutes beyond ``TRACE_BLOCKS_LIMIT`` blocks / ``TRACE_BYTES_LIMIT``
-on top of what the M minutes before retained.
+on top of what the M minutes before retained. tools/bench is traced and reported, not
+checked: the simulated world replaces working sets whose size follows the pose (the robot
+model's candidate stems, 0 to about 100 tuples), so a difference between two snapshots is
+not growth there; VmRSS covers the whole process, the bench included.
 """
 
 from __future__ import annotations
@@ -58,6 +61,7 @@ RSS_GROWTH_LIMIT_KIB = 1024  # issue 8: at most 1 MB
 # thousands of blocks, of one byte per cycle in one growing buffer kilobytes).
 TRACE_BLOCKS_LIMIT = 50
 TRACE_BYTES_LIMIT = 4 * KIB
+CHECKED_TRACE_AREAS = ("firmware+drivers",)
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
 
@@ -163,6 +167,8 @@ class SoakReport:
         check(self.rss_growth_kib <= RSS_GROWTH_LIMIT_KIB,
               f"VmRSS grew {self.rss_growth_kib} KiB (limit {RSS_GROWTH_LIMIT_KIB})")
         for area in self.traced:
+            if area.area not in CHECKED_TRACE_AREAS:
+                continue
             check(area.second_blocks <= TRACE_BLOCKS_LIMIT
                   and area.second_bytes <= TRACE_BYTES_LIMIT,
                   f"{area.area}: {area.second_blocks} blocks / {area.second_bytes} bytes "
