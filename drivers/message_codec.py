@@ -45,7 +45,7 @@ class MessageCodec:
     """Decodes, validates and encodes one DBC message (classic CAN, DLC 8, Intel signals)."""
 
     __slots__ = ("_counter_index", "_crc_index", "_decode_layouts", "_encode_layouts",
-                 "_encoders", "_layouts", "clamped",
+                 "_encoded_fields", "_encoded_values", "_encoders", "_layouts", "clamped",
                  "data_id", "frame_id", "maximums", "minimums", "name", "next_counter",
                  "signal_names")
 
@@ -98,6 +98,10 @@ class MessageCodec:
             for index, layout in self._encode_layouts)
         self.minimums: tuple[float, ...] = tuple(minimums)
         self.maximums: tuple[float, ...] = tuple(maximums)
+        # The last value encoded per signal and its field in the word (raw, masked, shifted).
+        # NaN equals nothing: a signal not yet encoded, or last clamped, is always computed.
+        self._encoded_values: list[float] = [math.nan] * len(layouts)
+        self._encoded_fields: list[int] = [0] * len(layouts)
 
     # --- helpers -----------------------------------------------------------------------
     def index(self, signal_name: str) -> int:
@@ -167,28 +171,42 @@ class MessageCodec:
         counter used. Values outside the DBC range are clamped (and counted)."""
         word = 0
         clamped = 0
+        encoded_values = self._encoded_values
+        encoded_fields = self._encoded_fields
         # ``_raw_of`` inlined: the same comparisons in the same order, without a call.
         for (index, shift, mask, raw_min, raw_max, scale, offset, low, high,
              nan_raw) in self._encoders:
-            value = float(values[index])
+            given = values[index]
+            if given == encoded_values[index]:
+                # Unchanged since the last frame (and not clamped then): the same field.
+                # Equal numbers give the same raw value (±0.0 both round to 0).
+                word |= encoded_fields[index]
+                continue
+            value = float(given)
             if value != value:  # NaN: send the value nearest to zero, counted
                 clamped += 1
                 raw = nan_raw
+                given = math.nan
             else:
                 scaled = (value - offset) / scale
                 if scaled <= low:
                     clamped += 1
                     raw = raw_min
+                    given = math.nan  # a clamp is counted on every frame: never reused
                 elif scaled >= high:
                     clamped += 1
                     raw = raw_max
+                    given = math.nan
                 else:
                     raw = round(scaled)
                     if raw < raw_min:
                         raw = raw_min
                     elif raw > raw_max:
                         raw = raw_max
-            word |= (raw & mask) << shift
+            field = (raw & mask) << shift
+            word |= field
+            encoded_values[index] = given
+            encoded_fields[index] = field
         if clamped:
             self.clamped += clamped
         if counter is None:
