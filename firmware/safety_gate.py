@@ -44,6 +44,9 @@ _NOT_RUNNING = int(Intervention.NOT_RUNNING)
 _FORCED_ROTATION = int(Intervention.FORCED_ROTATION)
 _FORCED_STOP = int(Intervention.FORCED_STOP)
 _NON_FINITE = int(Intervention.NON_FINITE)
+# Module globals: an enum member read from its class costs ~85 ns in Python 3.11.
+_STOP = Motion.STOP
+_ROTATION = Motion.ROTATION
 
 
 class SafetyGate:
@@ -80,7 +83,7 @@ class SafetyGate:
             if left_fraction != 0.0 or right_fraction != 0.0:
                 flags |= _NOT_RUNNING
             left_fraction = right_fraction = 0.0
-        elif motion == Motion.STOP and (left_fraction != 0.0 or right_fraction != 0.0):
+        elif motion == _STOP and (left_fraction != 0.0 or right_fraction != 0.0):
             flags |= _FORCED_STOP
             left_fraction = right_fraction = 0.0
         if speed_scale < 0.0 or speed_scale > 1.0:
@@ -95,7 +98,7 @@ class SafetyGate:
         scale = self._max_speed * speed_scale
         left = left_fraction * scale
         right = right_fraction * scale
-        if motion == Motion.ROTATION and left != -right:
+        if motion == _ROTATION and left != -right:
             flags |= _FORCED_ROTATION
             magnitude = 0.5 * (abs(left) + abs(right))
             difference = right - left  # > 0: anticlockwise
@@ -109,7 +112,7 @@ class SafetyGate:
         limited_right = self._limit(right, self._previous_right)
         if limited_left != left or limited_right != right:
             flags |= _SLEW_LIMITED
-        if motion == Motion.ROTATION:
+        if motion == _ROTATION:
             # The two wheels may have been limited differently: keep the smaller magnitude
             # (a reduction towards zero is always allowed) so that L = −R holds exactly.
             magnitude = min(abs(limited_left), abs(limited_right))

@@ -61,8 +61,27 @@ _BEGIN = {True: NavState.LEFT_TURN_BEGIN, False: NavState.RIGHT_TURN_BEGIN}
 _MID = {True: NavState.LEFT_TURN_MID, False: NavState.RIGHT_TURN_MID}
 _MERGE = {True: NavState.LEFT_TURN_MERGE, False: NavState.RIGHT_TURN_MERGE}
 _MOTION = {state: motion_of(state) for state in NavState}
+# Hot-path constants. An enum member read from its class (``NavState.FORWARD``) costs about
+# 85 ns in Python 3.11 (the EnumType lookup), a module global about 10 ns; a frozenset
+# answers ``in`` with one hash where a tuple compares member by member. A step reads a dozen.
+_INITIAL = NavState.INITIAL
+_FORWARD = NavState.FORWARD
+_BACKWARD = NavState.BACKWARD
+_LINEAR_STOP = NavState.LINEAR_STOP
+_ANGULAR_STOP = NavState.ANGULAR_STOP
+_END = NavState.END
+_NO_FAULT = NavigationFault.NONE
+_STOP = Motion.STOP
+_ROTATION = Motion.ROTATION
+_PASS_STATES = frozenset(PASS_STATES)
+_ROTATION_STATES = frozenset(ROTATION_STATES)
+_TURN_BEGIN_STATES = frozenset(TURN_BEGIN_STATES)
+_TURN_MID_STATES = frozenset(TURN_MID_STATES)
+_TURN_MERGE_STATES = frozenset(TURN_MERGE_STATES)
+_WAITING_STATES = frozenset(WAITING_STATES)
+_STOP_STATES = frozenset((_LINEAR_STOP, _ANGULAR_STOP))
 # Entering these starts no phase: the give-up odometry keeps counting the interrupted one.
-_NO_PHASE_STATES = (NavState.LINEAR_STOP, NavState.ANGULAR_STOP, NavState.INITIAL, NavState.END)
+_NO_PHASE_STATES = frozenset((_LINEAR_STOP, _ANGULAR_STOP, _INITIAL, _END))
 
 
 def _finite_fraction(value: float) -> float:
@@ -117,18 +136,18 @@ class NavigationStateMachine:
 
         ``row_count`` > 0 overrides ``navigation.corridors`` (RowCount of START).
         """
-        self._state = NavState.INITIAL
-        self._pending = NavState.INITIAL
+        self._state = _INITIAL
+        self._pending = _INITIAL
         self._sense = 1
         self._turn_left = self._navigation.turn_side == "left"
         self._row_index = 0
         self._corridor_limit = row_count if row_count > 0 else self._navigation.corridors
-        self._fault = NavigationFault.NONE
+        self._fault = _NO_FAULT
         self._transitions = 0
         # INITIAL means "no phase to resume": the document's start rule applies.
-        self._resume_state = NavState.INITIAL
+        self._resume_state = _INITIAL
         self._resume_continues = False
-        self._initial_target = NavState.INITIAL
+        self._initial_target = _INITIAL
         self._nothing_found_count = 0
         self._end_of_row_count = 0
         self._lost = False  # INITIAL after START waits for lines without a time limit
@@ -161,14 +180,14 @@ class NavigationStateMachine:
         stepped counts neither as odometry nor towards a stop timeout. A latched fault and
         END are kept.
         """
-        if self._fault != NavigationFault.NONE or self._state == NavState.END:
+        if self._fault != _NO_FAULT or self._state == _END:
             return
-        if self._state != NavState.INITIAL:
+        if self._state != _INITIAL:
             self._remember_interrupted_phase()
-            self._state = NavState.INITIAL
+            self._state = _INITIAL
             self._transitions += 1
             self._lost = True
-        self._initial_target = NavState.INITIAL
+        self._initial_target = _INITIAL
         self._nothing_found_count = 0
         self._has_perception = False  # the latest lines are examined at the next step
         self._entry_pending = True
@@ -194,7 +213,7 @@ class NavigationStateMachine:
         self._perception_sequence = inputs.perception_sequence
         if inputs.row_count_override > 0:
             self._corridor_limit = inputs.row_count_override
-        if self._fault == NavigationFault.NONE:
+        if self._fault == _NO_FAULT:
             self._integrate(inputs, elapsed)
             self._detect_stop(inputs, now)
             self._update(inputs, now, new_cycle)
@@ -205,23 +224,23 @@ class NavigationStateMachine:
     def _update(self, inputs: NavigationInputs, now: float, new_cycle: bool) -> None:
         state = self._state
         navigation = self._navigation
-        if state in WAITING_STATES and not self._stopped_once \
+        if state in _WAITING_STATES and not self._stopped_once \
                 and now - self._entry_time >= navigation.stop_timeout_s:
             self._fault = NavigationFault.STOP_TIMEOUT
             return
-        if state in PASS_STATES and self._phase_distance > navigation.pass_max_distance:
+        if state in _PASS_STATES and self._phase_distance > navigation.pass_max_distance:
             self._fault = NavigationFault.GIVE_UP_PASS
             return
-        if state in TURN_MID_STATES and self._phase_distance > navigation.turn_mid_max_distance:
+        if state in _TURN_MID_STATES and self._phase_distance > navigation.turn_mid_max_distance:
             self._fault = NavigationFault.GIVE_UP_TURN_MID
             return
-        if state in ROTATION_STATES and (self._phase_angle > navigation.rotation_max_angle
+        if state in _ROTATION_STATES and (self._phase_angle > navigation.rotation_max_angle
                                          or self._phase_time > navigation.rotation_max_time_s):
             self._fault = NavigationFault.GIVE_UP_ROTATION
             return
         # Lost and no line back in time: stopped either way, but the operator must know.
-        if (state == NavState.INITIAL and self._lost and navigation.lost_max_time_s > 0.0
-                and self._initial_target == NavState.INITIAL
+        if (state == _INITIAL and self._lost and navigation.lost_max_time_s > 0.0
+                and self._initial_target == _INITIAL
                 and now - self._entry_time >= navigation.lost_max_time_s):
             self._fault = NavigationFault.GIVE_UP_LOST
             return
@@ -232,7 +251,7 @@ class NavigationStateMachine:
                 if self._nothing_found_count < navigation.nothing_found_cycles:
                     self._nothing_found_count += 1
                 if (self._nothing_found_count >= navigation.nothing_found_cycles
-                        and state != NavState.INITIAL and state != NavState.END):
+                        and state != _INITIAL and state != _END):
                     self._enter_initial_after_loss(inputs, now)
                     return
         self._advance(inputs, now, new_cycle)
@@ -241,20 +260,20 @@ class NavigationStateMachine:
         state = self._state
         left = inputs.left
         right = inputs.right
-        if state == NavState.INITIAL:
+        if state == _INITIAL:
             if new_cycle:
                 self._initial_target = self._initial_decision(left, right)
-            if self._initial_target != NavState.INITIAL and self._stopped:
+            if self._initial_target != _INITIAL and self._stopped:
                 target = self._initial_target
-                if self._resume_state != NavState.INITIAL and target == self._resume_state:
+                if self._resume_state != _INITIAL and target == self._resume_state:
                     continues = self._resume_continues
-                    self._resume_state = NavState.INITIAL
+                    self._resume_state = _INITIAL
                     self._enter(target, inputs, now, continues=continues)
                 else:
                     self._enter(target, inputs, now, continues=False)
-        elif state in PASS_STATES:
+        elif state in _PASS_STATES:
             if left.valid or right.valid:
-                self._steer(left, right, backward=state == NavState.BACKWARD)
+                self._steer(left, right, backward=state == _BACKWARD)
             if new_cycle:
                 # A far row's end is not the corridor's end.
                 left = self._tracked_end(self._corridor_row(left), self._end_left,
@@ -262,7 +281,7 @@ class NavigationStateMachine:
                 right = self._tracked_end(self._corridor_row(right), self._end_right,
                                           self._end_scratch_right)
                 limit, every = self._end_of_row_limit, self._end_of_row_every
-                if state == NavState.FORWARD:
+                if state == _FORWARD:
                     fired = geometry.end_of_row_forward(left, right, limit, every)
                 else:
                     fired = geometry.end_of_row_backward(left, right, limit, every)
@@ -270,15 +289,15 @@ class NavigationStateMachine:
                 if self._end_of_row_count >= self._navigation.end_of_row_cycles:
                     self._row_index += 1
                     if self._corridors_done():
-                        self._stop_then(NavState.LINEAR_STOP, NavState.END, inputs, now)
+                        self._stop_then(_LINEAR_STOP, _END, inputs, now)
                     else:
                         self._turn_left = self._next_turn_is_left()
-                        self._stop_then(NavState.LINEAR_STOP, _BEGIN[self._turn_left],
+                        self._stop_then(_LINEAR_STOP, _BEGIN[self._turn_left],
                                         inputs, now)
-        elif state == NavState.LINEAR_STOP or state == NavState.ANGULAR_STOP:
+        elif state in _STOP_STATES:
             if self._stopped:
                 self._enter(self._pending, inputs, now, continues=False)
-        elif state in TURN_BEGIN_STATES:
+        elif state in _TURN_BEGIN_STATES:
             # A line joining stems of two rows seen end-on gives a false θ for a cycle:
             # trust θ only after odometry has rotated a share of the angle (0 = always).
             rotated = self._phase_angle >= self._navigation.turn_begin_min_rotation \
@@ -288,8 +307,8 @@ class NavigationStateMachine:
                 done = theta >= self._begin_angle if self._turn_left \
                     else theta <= -self._begin_angle
                 if done:
-                    self._stop_then(NavState.ANGULAR_STOP, _MID[self._turn_left], inputs, now)
-        elif state in TURN_MID_STATES:
+                    self._stop_then(_ANGULAR_STOP, _MID[self._turn_left], inputs, now)
+        elif state in _TURN_MID_STATES:
             # Turn Mid moves straight: distance × |sin θ at entry| is the travel across the
             # rows. Offsets (0 = off) bound where the intercept switch may fire: not before
             # the next row can be reached (a noisy fit of a distant row), and at the latest
@@ -299,25 +318,25 @@ class NavigationStateMachine:
             switched = new_cycle and self._intercept_switched(self._tracked_line(left, right))
             if (switched and lateral >= navigation.turn_mid_min_offset) \
                     or 0.0 < navigation.turn_mid_max_offset <= lateral:
-                self._stop_then(NavState.LINEAR_STOP, _MERGE[self._turn_left], inputs, now)
-        elif state in TURN_MERGE_STATES and new_cycle and (left.valid or right.valid):
+                self._stop_then(_LINEAR_STOP, _MERGE[self._turn_left], inputs, now)
+        elif state in _TURN_MERGE_STATES and new_cycle and (left.valid or right.valid):
             theta = geometry.heading(left, right)
             merge_angle = self._navigation.turn_merge_angle
             done = theta <= -merge_angle if self._turn_left else theta >= merge_angle
             if done:
-                after = NavState.BACKWARD if self._sense > 0 else NavState.FORWARD
-                self._stop_then(NavState.ANGULAR_STOP, after, inputs, now)
+                after = _BACKWARD if self._sense > 0 else _FORWARD
+                self._stop_then(_ANGULAR_STOP, after, inputs, now)
         # END holds (0, 0) until the next start().
 
     # ----------------------------------------------------------------- guards and helpers
     def _initial_decision(self, left: LineObservation, right: LineObservation) -> NavState:
         if not (left.valid or right.valid):
-            return NavState.INITIAL
+            return _INITIAL
         if self._corridors_done():
-            return NavState.END
-        if self._resume_state != NavState.INITIAL:
+            return _END
+        if self._resume_state != _INITIAL:
             return self._resume_state
-        return NavState.BACKWARD if geometry.lines_behind(left, right) else NavState.FORWARD
+        return _BACKWARD if geometry.lines_behind(left, right) else _FORWARD
 
     def _corridors_done(self) -> bool:
         return self._corridor_limit > 0 and self._row_index >= self._corridor_limit
@@ -408,7 +427,7 @@ class NavigationStateMachine:
             return
         self._phase_distance += abs(0.5 * (speed_left + speed_right)) * elapsed
         self._phase_angle += abs((speed_right - speed_left) / self._track_width) * elapsed
-        if self._state in ROTATION_STATES:
+        if self._state in _ROTATION_STATES:
             self._phase_time += elapsed
 
     def _detect_stop(self, inputs: NavigationInputs, now: float) -> None:
@@ -436,18 +455,18 @@ class NavigationStateMachine:
     def _enter_initial_after_loss(self, inputs: NavigationInputs, now: float) -> None:
         """nothing_found: remember the interrupted phase, then wait in INITIAL."""
         self._remember_interrupted_phase()
-        self._initial_target = NavState.INITIAL
+        self._initial_target = _INITIAL
         self._nothing_found_count = 0
-        self._enter(NavState.INITIAL, inputs, now, continues=False)
+        self._enter(_INITIAL, inputs, now, continues=False)
         self._lost = True
 
     def _remember_interrupted_phase(self) -> None:
         """Re-entry ``resume``: the phase INITIAL continues when lines return."""
         state = self._state
-        if state == NavState.INITIAL:
+        if state == _INITIAL:
             return  # already waiting: keep what was remembered
         if self._navigation.reentry == "resume":
-            if state == NavState.LINEAR_STOP or state == NavState.ANGULAR_STOP:
+            if state in _STOP_STATES:
                 # The next phase had not begun yet: begin it fresh.
                 self._resume_state = self._pending
                 self._resume_continues = False
@@ -455,7 +474,7 @@ class NavigationStateMachine:
                 self._resume_state = state
                 self._resume_continues = True
         else:
-            self._resume_state = NavState.INITIAL
+            self._resume_state = _INITIAL
 
     def _enter(self, state: NavState, inputs: NavigationInputs, now: float,
                continues: bool) -> None:
@@ -468,21 +487,21 @@ class NavigationStateMachine:
         self._wheels_below = False
         self._stopped = False
         self._stopped_once = False
-        if state in PASS_STATES:
-            self._sense = 1 if state == NavState.FORWARD else -1
+        if state in _PASS_STATES:
+            self._sense = 1 if state == _FORWARD else -1
             self._end_of_row_count = 0
             self._end_left.reset()
             self._end_right.reset()
             self._pass_left = self._pass_right = 0.0
             if inputs.left.valid or inputs.right.valid:
-                self._steer(inputs.left, inputs.right, backward=state == NavState.BACKWARD)
+                self._steer(inputs.left, inputs.right, backward=state == _BACKWARD)
         if continues or state in _NO_PHASE_STATES:
             return
         # A phase begins: give-up odometry restarts.
         self._phase_distance = 0.0
         self._phase_angle = 0.0
         self._phase_time = 0.0
-        if state in TURN_MID_STATES:
+        if state in _TURN_MID_STATES:
             # The row just left is a corridor row: a farther line (seen through a gap in it)
             # is not stored. No valid tracked line on entry: 0 makes the first valid one the
             # stored value.
@@ -498,17 +517,17 @@ class NavigationStateMachine:
         state = self._state
         left = right = 0.0
         motion = _MOTION[state]
-        if self._fault != NavigationFault.NONE:
-            motion = Motion.STOP
-        elif state == NavState.FORWARD:
+        if self._fault != _NO_FAULT:
+            motion = _STOP
+        elif state == _FORWARD:
             left, right = self._pass_left, self._pass_right
-        elif state == NavState.BACKWARD:
+        elif state == _BACKWARD:
             left, right = -self._pass_left, -self._pass_right
-        elif motion == Motion.ROTATION:
+        elif motion == _ROTATION:
             speed = self._navigation.turn_speed
-            anticlockwise = self._turn_left == (state in TURN_BEGIN_STATES)
+            anticlockwise = self._turn_left == (state in _TURN_BEGIN_STATES)
             left, right = (-speed, speed) if anticlockwise else (speed, -speed)
-        elif state in TURN_MID_STATES:
+        elif state in _TURN_MID_STATES:
             left = right = self._navigation.turn_speed * self._sense
         output.state = state
         output.left = left
