@@ -11,6 +11,7 @@ same object; only the clock and the port differ.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
@@ -125,6 +126,9 @@ class Runtime:
         self._motor_sequence = 0
         self._operator_sequence = 0
         self._max_frames = config.loop.max_frames_per_cycle
+        self._previous_step_time = math.nan  # the time of the last step (none yet)
+        self._stall_gap = 1.5 * self.period  # cycles run on the deadline grid: > 1.5 periods
+        # apart means at least one deadline was skipped
         self._operator_id = self.operator.codec.frame_id
         if config.supervisor.autostart:
             self._apply_command(OperatorCommand.START, 0)
@@ -142,11 +146,20 @@ class Runtime:
         The frame is stamped with the time of the cycle that consumes it, whatever clock
         its interface stamped it with (socketcan: wall clock; bench: simulated time), so
         ages and timeouts use one time base and a recording replays cycle for cycle.
+        After a gap of more than one period (the loop skipped a deadline: a stall) the
+        frame may have waited in the queue since the previous cycle, so its age counts
+        from then, the oldest it can be: a backlog that waited through a stall never looks
+        fresh. Not the operator's: a queued keep-alive proves the panel was alive, and
+        an ESTOP is acted on whatever its age. The recording keeps the consuming cycle's
+        time.
         """
         message.timestamp = now
         self.frames_received += 1
         if self.recorder is not None:
             self.recorder.write(message)
+        previous = self._previous_step_time
+        if now - previous > self._stall_gap and message.arbitration_id != self._operator_id:
+            message.timestamp = previous  # NaN before the first step: never taken
         handler = self._handlers.get(message.arbitration_id)
         if handler is None:
             self.frames_ignored += 1
@@ -197,6 +210,7 @@ class Runtime:
 
     def step(self, now: float) -> None:
         self.cycles += 1
+        self._previous_step_time = now
         self._take_operator_command()  # frames handed to the drivers without receive()
 
         faults = self._update_faults(now)

@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import random
 from collections.abc import Callable
+from pathlib import Path
 
 import can
-import pytest
 from runtime_test_support import PERIOD, CycleOutput, RuntimeRig, make_config, moving, stopped
 
 from drivers.can_database import load_database
+from drivers.candump_log import CandumpWriter
 from drivers.e2e_crc import profile2_crc
 from drivers.message_state import RejectReason
 from drivers.motor_driver import MotorDriver
@@ -286,15 +287,10 @@ def test_a_flood_at_ten_times_bus_capacity_does_not_starve_the_loop() -> None:
     assert result.rejected_frames == 0
 
 
-# -- known limitation: input age is counted from consumption, not arrival -------------------
+# -- after a stall of the loop, queued inputs are aged from the cycle before the stall ------
 STALL_CYCLES = 50  # a 500 ms stall of the loop (GIL, scheduler, swap)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "Runtime.receive stamps a frame with the cycle that consumes it, so frames that waited "
-    "in the receive queue look fresh: after a 500 ms stall the first cycle takes the 64 "
-    "oldest queued frames (newest WHEEL_STATUS among them 200 ms old, timeout 100 ms) and moves on "
-    "them. See docs/reliability/security.md"))
 def test_after_a_loop_stall_the_oldest_queued_inputs_do_not_move_the_robot() -> None:
     with RuntimeRig() as rig:
         rig.start_moving()
@@ -311,3 +307,53 @@ def test_after_a_loop_stall_the_oldest_queued_inputs_do_not_move_the_robot() -> 
         # the 64 oldest frames were sent in the first ~32 cycles of the stall: the newest
         # WHEEL_STATUS among them is older than timeouts.motor_status_s
         assert not moving(output)
+
+
+def _stall(rig: RuntimeRig, cycles: int) -> CycleOutput:
+    """The peers go on sending for ``cycles`` periods while no cycle runs; then one cycle."""
+    for _ in range(cycles):
+        for message in rig.peer_frames(rig.index * PERIOD):
+            rig.send(message)
+        rig.index += 1
+    now = rig.index * PERIOD
+    rig.runtime.cycle(now)
+    rig.index += 1
+    rig.now = rig.index * PERIOD
+    return rig.collect()
+
+
+def test_a_stall_shorter_than_the_timeouts_does_not_stop_the_robot() -> None:
+    """50 ms (4 skipped deadlines): the inputs are at most 50 ms old, under every timeout."""
+    with RuntimeRig() as rig:
+        rig.start_moving()
+        output = _stall(rig, 5)
+        assert moving(output) and rig.runtime.faults.active == Fault.NONE
+
+
+def test_after_a_long_stall_the_robot_stops_then_recovers_on_fresh_inputs() -> None:
+    with RuntimeRig() as rig:
+        rig.start_moving()
+        output = _stall(rig, STALL_CYCLES)
+        assert stopped(output)
+        assert rig.runtime.faults.active & Fault.MOTOR_TIMEOUT
+        assert rig.runtime.faults.active & Fault.PERCEPTION_TIMEOUT
+        # The operator's keep-alives queued through the stall are not aged: no pause.
+        assert rig.runtime.supervisor.state is SupervisorState.RUNNING
+        recovered = rig.run_until(moving, limit=200)
+        assert recovered.wheel.enable and rig.runtime.faults.active == Fault.NONE
+
+
+def test_the_recording_keeps_the_consuming_cycle_time_after_a_stall(tmp_path: Path) -> None:
+    """A frame re-aged after a stall is still written at the cycle that consumed it, so a
+    replay feeds it to the same cycle."""
+    log = tmp_path / "stall.log"
+    writer = CandumpWriter(log)
+    with RuntimeRig(recorder=writer) as rig:
+        rig.start_moving()
+        before = writer.frames
+        _stall(rig, STALL_CYCLES)
+        writer.close()
+        consuming = (rig.index - 1) * PERIOD
+        assert rig.runtime.motor.feedback.receive_time < consuming - 0.4  # re-aged
+    lines = log.read_text(encoding="ascii").splitlines()[before:]
+    assert lines and all(line.startswith(f"({consuming:.6f})") for line in lines)

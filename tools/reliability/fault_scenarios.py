@@ -277,12 +277,15 @@ def _scenarios() -> list[FaultScenario]:
         FaultScenario(
             "loop-stall-500ms", "control process blocked 500 ms after a cycle",
             lambda seed: _then_reset_and_start(LoopStall(duration=0.5, trigger=MID_ROW)),
-            Expectation(faults=Fault.MOTOR_FAULT, allowed=Fault.MOTOR_TIMEOUT,
+            Expectation(faults=Fault.MOTOR_FAULT | Fault.MOTOR_TIMEOUT
+                        | Fault.PERCEPTION_TIMEOUT,
                         recovery=Recovery.LATCHED, then_state=NavState.FORWARD,
                         stop_deadline=after_stall, stop_rule="first cycle after the stall",
                         text="the driver's command timeout stops the wheels (FaultCode 8); "
-                             "the first cycle after the stall sends (0, 0), Enable 0: "
-                             "MOTOR_FAULT latched; RESET + START → FORWARD"),
+                             "the first cycle after the stall sends (0, 0), Enable 0, its "
+                             "queued inputs aged from before the stall (MOTOR_TIMEOUT, "
+                             "PERCEPTION_TIMEOUT): MOTOR_FAULT latched; RESET + START → "
+                             "FORWARD"),
             max_sim_time_s=8.5, driver_stop=True),
         FaultScenario(
             "estop-mid-turn", "OPERATOR_COMMAND ESTOP 1.5 s into Turn Mid; START 1 s later",
