@@ -41,11 +41,19 @@ def _raw_bounds(length: int, signed: bool) -> tuple[int, int]:
     return 0, (1 << length) - 1
 
 
+def _plain_whole_range(layout: _Layout) -> bool:
+    """Unsigned, scale 1, offset 0 and the DBC range is every raw value: decoding can
+    neither refuse it nor change it."""
+    _shift, mask, sign_bit, _span, raw_min, raw_max, scale, offset = layout
+    return sign_bit == 0 and raw_min == 0 and raw_max == mask and scale == 1.0 and offset == 0.0
+
+
 class MessageCodec:
     """Decodes, validates and encodes one DBC message (classic CAN, DLC 8, Intel signals)."""
 
     __slots__ = ("_counter_index", "_crc_index", "_decode_layouts", "_encode_layouts",
-                 "_encoded_fields", "_encoded_values", "_encoders", "_layouts", "clamped",
+                 "_encoded_fields", "_encoded_values", "_encoders", "_fields_apart", "_layouts",
+                 "clamped",
                  "data_id", "frame_id", "maximums", "minimums", "name", "next_counter",
                  "signal_names")
 
@@ -90,8 +98,14 @@ class MessageCodec:
         self._encode_layouts: tuple[tuple[int, _Layout], ...] = tuple(
             (index, layout) for index, layout in enumerate(layouts)
             if index not in (self._crc_index, self._counter_index))
+        # Crc and Counter are read apart (the CRC check, the counter of MessageState): when
+        # their DBC range is their whole raw range no range check can refuse them, and the
+        # loop skips them (a third of its work on a line frame).
+        self._fields_apart = all(_plain_whole_range(layouts[index])
+                                 for index in (self._crc_index, self._counter_index))
         self._decode_layouts: tuple[_DecodeLayout, ...] = tuple(
-            (index, *layout) for index, layout in enumerate(layouts))
+            (index, *layout) for index, layout in enumerate(layouts)
+            if not (self._fields_apart and index in (self._crc_index, self._counter_index)))
         self._encoders: tuple[_EncodeLayout, ...] = tuple(
             (index, layout[0], layout[1], layout[4], layout[5], layout[6], layout[7],
              layout[4] - 0.5, layout[5] + 0.5, min(max(0, layout[4]), layout[5]))
@@ -138,6 +152,9 @@ class MessageCodec:
             if raw < raw_min or raw > raw_max:
                 return _OUT_OF_RANGE
             values[index] = raw * scale + offset
+        if self._fields_apart:  # raw · 1 + 0, as the loop would write them
+            values[self._crc_index] = float(data[0])
+            values[self._counter_index] = float(data[1] & 0x0F)
         return None
 
     def decode(self, data: bytes | bytearray) -> dict[str, float]:
