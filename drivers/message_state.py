@@ -20,6 +20,7 @@ class RejectReason(IntEnum):
 
 REJECT_REASON_COUNT = len(RejectReason)
 COUNTER_MODULO = 16
+_INCOMPLETE_CYCLE = RejectReason.INCOMPLETE_CYCLE
 
 
 def _zero_rejects() -> list[int]:
@@ -38,6 +39,10 @@ class MessageState:
     rejects: list[int] = field(default_factory=_zero_rejects)
     last_receive_time: float = -math.inf
     last_reject: RejectReason | None = None
+    # Rejects for the frame's own content: every reason but INCOMPLETE_CYCLE (the valid
+    # frames of a perception cycle that never completed). The runtime's bad-frame count
+    # reads it every cycle, without summing the lists.
+    refused: int = 0
 
     def age(self, now: float) -> float:
         """Seconds since the last accepted frame (inf before any)."""
@@ -49,6 +54,8 @@ class MessageState:
 
     def reject(self, reason: RejectReason) -> RejectReason:
         self.rejects[reason] += 1
+        if reason != _INCOMPLETE_CYCLE:
+            self.refused += 1
         self.last_reject = reason
         return reason
 

@@ -21,7 +21,7 @@ import can
 from drivers.can_database import load_database
 from drivers.candump_log import CandumpWriter
 from drivers.controller_status import ControllerStatusEncoder
-from drivers.message_state import RejectReason
+from drivers.message_state import MessageState
 from drivers.motor_driver import MotorDriver
 from drivers.operator_link import OperatorLink
 from drivers.perception_board import PerceptionBoard
@@ -53,7 +53,6 @@ class FramePort(Protocol):
 
 CONTROLLER_NODE = "CONTROLLER"
 _MOTOR_FAULT = int(Fault.MOTOR_FAULT)  # a plain int: IntFlag's & is a Python call per cycle
-_INCOMPLETE_CYCLE = int(RejectReason.INCOMPLETE_CYCLE)
 
 
 class NullPort:
@@ -117,10 +116,12 @@ class Runtime:
         for handler_owner in (self.perception, self.motor, self.operator):
             for frame_id in handler_owner.states:
                 self._handlers[frame_id] = handler_owner.handle
+        self._receive_states: tuple[MessageState, ...] = tuple(
+            state for owner in (self.perception, self.motor, self.operator)
+            for state in owner.states.values())
         # The reject counters of every receive state (lists mutated in place, never replaced).
         self._reject_counters: tuple[list[int], ...] = tuple(
-            state.rejects for owner in (self.perception, self.motor, self.operator)
-            for state in owner.states.values())
+            state.rejects for state in self._receive_states)
         self._perception_sequence = 0  # last cycle copied into the navigation inputs
         self._fault_perception_sequence = 0  # last cycle the fault monitor has seen
         self._motor_sequence = 0
@@ -196,8 +197,8 @@ class Runtime:
         perception timeout covers; counted with them, one corrupted perception frame was four
         "bad frames" and 1 % corruption raised BAD_FRAMES."""
         total = 0
-        for rejects in self._reject_counters:
-            total += sum(rejects) - rejects[_INCOMPLETE_CYCLE]
+        for state in self._receive_states:  # read every cycle: no sum over the lists
+            total += state.refused
         return total
 
     # -- one cycle ------------------------------------------------------------------------
