@@ -45,6 +45,10 @@ S = SupervisorState
 C = OperatorCommand
 A = CoreAction
 
+# Read every cycle: module globals (an enum member read from its class costs ~85 ns).
+_RUNNING = SupervisorState.RUNNING
+_ENABLED_STATES = frozenset((SupervisorState.RUNNING, SupervisorState.PAUSED))
+
 # (state, command) -> (next state, core action). Missing pairs leave the state unchanged.
 # ESTOP wins everywhere and is latched until RESET; a fault is latched until RESET too.
 TRANSITIONS: dict[tuple[SupervisorState, OperatorCommand], tuple[SupervisorState, CoreAction]] = {
@@ -98,9 +102,9 @@ class Supervisor:
 
     @property
     def running(self) -> bool:
-        return self.state is SupervisorState.RUNNING
+        return self.state is _RUNNING
 
     @property
     def enable(self) -> bool:
         """Motor driver Enable: off when disarmed, faulted or emergency-stopped."""
-        return self.state in (SupervisorState.RUNNING, SupervisorState.PAUSED)
+        return self.state in _ENABLED_STATES
