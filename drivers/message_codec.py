@@ -22,6 +22,7 @@ CRC_SIGNAL = "Crc"
 COUNTER_SIGNAL = "Counter"
 COUNTER_MODULO = 16
 
+_NO_CRCS = (-1,) * COUNTER_MODULO  # no CRC known yet for any counter value
 _BAD_DLC = RejectReason.BAD_DLC
 _BAD_CRC = RejectReason.BAD_CRC
 _OUT_OF_RANGE = RejectReason.OUT_OF_RANGE
@@ -51,11 +52,10 @@ def _plain_whole_range(layout: _Layout) -> bool:
 class MessageCodec:
     """Decodes, validates and encodes one DBC message (classic CAN, DLC 8, Intel signals)."""
 
-    __slots__ = ("_counter_index", "_crc_index", "_decode_layouts", "_encode_layouts",
-                 "_encoded_fields", "_encoded_values", "_encoders", "_fields_apart", "_layouts",
-                 "clamped",
-                 "data_id", "frame_id", "maximums", "minimums", "name", "next_counter",
-                 "signal_names")
+    __slots__ = ("_counter_index", "_crc_index", "_crc_of_counter", "_crc_word",
+                 "_decode_layouts", "_encode_layouts", "_encoded_fields", "_encoded_values",
+                 "_encoders", "_fields_apart", "_layouts", "clamped", "data_id", "frame_id",
+                 "maximums", "minimums", "name", "next_counter", "signal_names")
 
     def __init__(self, message: Message, data_id: int | None = None) -> None:
         if message.length != FRAME_LENGTH or message.is_extended_frame or message.is_fd:
@@ -116,6 +116,10 @@ class MessageCodec:
         # NaN equals nothing: a signal not yet encoded, or last clamped, is always computed.
         self._encoded_values: list[float] = [math.nan] * len(layouts)
         self._encoded_fields: list[int] = [0] * len(layouts)
+        # A frame whose signals did not change differs from the last ones only in Counter:
+        # its CRC is one of 16, kept per counter value while the rest of the word holds.
+        self._crc_word = -1  # the word (Counter and Crc zero) the CRCs below belong to
+        self._crc_of_counter: list[int] = list(_NO_CRCS)
 
     # --- helpers -----------------------------------------------------------------------
     def index(self, signal_name: str) -> int:
@@ -230,9 +234,15 @@ class MessageCodec:
             counter = self.next_counter
         counter &= 0x0F
         self.next_counter = (counter + 1) % COUNTER_MODULO
+        if word != self._crc_word:  # other signal values: the CRCs known so far do not apply
+            self._crc_word = word
+            self._crc_of_counter[:] = _NO_CRCS
         word |= counter << 8
         buffer[0:FRAME_LENGTH] = word.to_bytes(FRAME_LENGTH, "little")
-        buffer[0] = profile2_crc8(buffer, self.data_id)
+        crc = self._crc_of_counter[counter]
+        if crc < 0:
+            crc = self._crc_of_counter[counter] = profile2_crc8(buffer, self.data_id)
+        buffer[0] = crc
         return counter
 
     def encode(self, values: Sequence[float], counter: int | None = None) -> bytearray:
