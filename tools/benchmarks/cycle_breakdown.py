@@ -33,8 +33,9 @@ def _timed_cycle(traffic: RecordedLikeTraffic, now: float, into: list[list[float
     runtime.port.reopen(now)
     runtime.drain(now)
     marks.append(counter())
-    runtime.cycles += 1
-    runtime._update_faults(now)  # the parts of Runtime.step, timed apart
+    runtime.cycles += 1  # the parts of Runtime.step, timed apart, with its bookkeeping
+    runtime._previous_step_time = now  # else every frame looks queued through a stall
+    runtime._update_faults(now)
     marks.append(counter())
     runtime._fill_navigation_inputs()
     marks.append(counter())
