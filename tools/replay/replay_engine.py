@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import can
 
@@ -26,8 +27,11 @@ CONTROLLER_STATUS_ID = 0x300
 OUTPUT_IDS = (WHEEL_COMMAND_ID, CONTROLLER_STATUS_ID)
 
 
-@dataclass(slots=True, frozen=True)
-class OutputFrame:
+class OutputFrame(NamedTuple):
+    """One controller frame (sent by the replay or recorded). A named tuple, not a frozen
+    dataclass: a replay of a million-frame recording makes about as many, and a frozen
+    dataclass's ``__init__`` (``object.__setattr__`` per field) costs 0.6 µs against 0.3 µs."""
+
     time_us: int
     frame_id: int
     data: bytes
