@@ -20,11 +20,12 @@ from firmware.fault_monitor import Fault
 from firmware.nav_state import NavState
 from firmware.runtime import NullPort, Runtime
 from firmware.supervisor import SupervisorState
-from firmware.time_base import MICROSECONDS, cycle_time_us, to_microseconds
+from firmware.time_base import MICROSECONDS, cycle_time_us
 
 WHEEL_COMMAND_ID = 0x200
 CONTROLLER_STATUS_ID = 0x300
 OUTPUT_IDS = (WHEEL_COMMAND_ID, CONTROLLER_STATUS_ID)
+OUTPUT_ID_SET = frozenset(OUTPUT_IDS)
 
 
 class OutputFrame(NamedTuple):
@@ -67,12 +68,21 @@ class ReplayEngine:
         self._sent: list[can.Message] = []
         self.runtime = Runtime(config, NullPort(self._sent.append))
         self._input_ids = frozenset(Runtime.receive_ids())
+        # Made once by the runtime and never replaced; _cycle reads their state each cycle.
+        self._navigation = self.runtime.navigation
+        self._supervisor = self.runtime.supervisor
+        self._faults = self.runtime.faults
         self._progress = progress
 
     def run(self, frames: Iterable[can.Message]) -> ReplayResult:
+        # Runs once per frame (a million in a long recording): what the loop reads is bound
+        # to locals, and the per-cycle work is in _cycle.
         result = self.result
         rate = self.config.loop.rate_hz
         input_ids = self._input_ids
+        record_output = result.recorded_outputs.append
+        hold = self._pending.append
+        progress = self._progress
         start_us: int | None = None
         index = 0
         cycle_us = 0
@@ -81,14 +91,14 @@ class ReplayEngine:
             frame_id = message.arbitration_id
             if message.is_error_frame:
                 continue
-            if frame_id in OUTPUT_IDS and not message.is_extended_id:
-                result.recorded_outputs.append(
-                    OutputFrame(to_microseconds(message.timestamp), frame_id, bytes(message.data)))
+            if frame_id in OUTPUT_ID_SET and not message.is_extended_id:
+                record_output(OutputFrame(round(message.timestamp * MICROSECONDS), frame_id,
+                                          bytes(message.data)))
                 continue
             if frame_id not in input_ids:
                 result.ignored_frames += 1
                 continue
-            stamp_us = to_microseconds(message.timestamp)
+            stamp_us = round(message.timestamp * MICROSECONDS)  # to_microseconds
             if start_us is None:
                 start_us = cycle_us = stamp_us
                 result.start_time = stamp_us / MICROSECONDS
@@ -97,10 +107,10 @@ class ReplayEngine:
                 self._cycle(cycle_us)
                 index += 1
                 cycle_us = cycle_time_us(start_us, index, rate)
-            self._pending.append(message)
+            hold(message)
             result.input_frames += 1
-            if self._progress is not None and result.input_frames >= next_progress:
-                self._progress(cycle_us / MICROSECONDS, result.input_frames)
+            if progress is not None and result.input_frames >= next_progress:
+                progress(cycle_us / MICROSECONDS, result.input_frames)
                 next_progress += 100_000
         if start_us is not None:
             self._cycle(cycle_us)  # the cycle that consumes the last frames
@@ -111,25 +121,33 @@ class ReplayEngine:
     def _cycle(self, time_us: int) -> None:
         now = time_us / MICROSECONDS
         runtime = self.runtime
-        state_before = runtime.navigation.output.state
-        supervisor_before = runtime.supervisor.state  # operator frames apply on receive
-        for message in self._pending:
-            runtime.receive(message, now)
-        self._pending.clear()
+        navigation = self._navigation
+        supervisor = self._supervisor
+        state_before = navigation.output.state
+        supervisor_before = supervisor.state  # operator frames apply on receive
+        pending = self._pending
+        if pending:
+            receive = runtime.receive
+            for message in pending:
+                receive(message, now)
+            pending.clear()
         runtime.step(now)
         result = self.result
         result.cycles += 1
-        for message in self._sent:
-            result.outputs.append(OutputFrame(time_us, message.arbitration_id, bytes(message.data)))
-        self._sent.clear()
-        state = runtime.navigation.output.state
+        sent = self._sent
+        if sent:
+            record_output = result.outputs.append
+            for message in sent:
+                record_output(OutputFrame(time_us, message.arbitration_id, bytes(message.data)))
+            sent.clear()
+        state = navigation.output.state
         if state is not state_before:
             result.transitions.append((now, NavState(state_before).name, NavState(state).name))
-        supervisor = runtime.supervisor.state
-        if supervisor is not supervisor_before:
+        if supervisor.state is not supervisor_before:
             result.supervisor_changes.append(
-                (now, SupervisorState(supervisor_before).name, SupervisorState(supervisor).name))
-        raised = runtime.faults.raised
+                (now, SupervisorState(supervisor_before).name,
+                 SupervisorState(supervisor.state).name))
+        raised = self._faults.raised
         if raised:
             for fault in Fault:
                 if fault and fault in raised:
