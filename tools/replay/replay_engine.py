@@ -21,6 +21,7 @@ from firmware.nav_state import NavState
 from firmware.runtime import NullPort, Runtime
 from firmware.supervisor import SupervisorState
 from firmware.time_base import MICROSECONDS, cycle_time_us
+from tools.replay.collector_pause import collector_paused
 
 WHEEL_COMMAND_ID = 0x200
 CONTROLLER_STATUS_ID = 0x300
@@ -75,6 +76,10 @@ class ReplayEngine:
         self._progress = progress
 
     def run(self, frames: Iterable[can.Message]) -> ReplayResult:
+        with collector_paused():
+            return self._run(frames)
+
+    def _run(self, frames: Iterable[can.Message]) -> ReplayResult:
         # Runs once per frame (a million in a long recording): what the loop reads is bound
         # to locals, and the per-cycle work is in _cycle.
         result = self.result
