@@ -109,23 +109,31 @@ class LogSource:
 
 
 _CLASSIC_FRAME_LENGTH = len("123#0011223344556677")
+# The IDs of the fast path by their text: a log holds a handful of them, and a dict hit costs
+# a quarter of int(text, 16). Filled on first sight with what int() gives (bounded: 3 chars).
+_STANDARD_IDS: dict[str, int] = {}
 
 
 def parse_candump_line(line: str) -> can.Message | None:
     """One ``candump -l`` line as a message, or None when it is not a valid frame line."""
     parts = line.split()
     # Fast path: a classic standard-ID frame with 8 data bytes, nearly every line of a log.
+    # (split() never yields an empty part, so [0] and [-1] exist.)
     if len(parts) == 3:
         stamp, channel, frame = parts
-        if (len(frame) == _CLASSIC_FRAME_LENGTH and frame[3] == "#" and stamp[:1] == "("
-                and stamp[-1:] == ")"):
+        if (len(frame) == _CLASSIC_FRAME_LENGTH and frame[3] == "#" and stamp[0] == "("
+                and stamp[-1] == ")"):
+            identifier = frame[:3]
             try:
                 timestamp = float(stamp[1:-1])
-                can_id = int(frame[:3], 16)
+                can_id = _STANDARD_IDS.get(identifier)
+                if can_id is None:
+                    can_id = _STANDARD_IDS[identifier] = int(identifier, 16)
+                # 16 characters and no whitespace (split): 8 bytes, or ValueError
                 payload = bytearray.fromhex(frame[4:])  # can.Message keeps a bytearray as is
             except ValueError:
                 return None
-            if not math.isfinite(timestamp) or len(payload) != 8:
+            if not math.isfinite(timestamp):
                 return None
             # Positional: keyword arguments cost more than the rest of the constructor in
             # Python 3.11 (0.34 µs against 0.73 µs a message, a million of them per replay).
