@@ -209,6 +209,16 @@ def test_candump_line_parser_handles_every_frame_kind() -> None:
         assert parse_candump_line(bad) is None, bad
 
 
+def test_candump_line_parser_takes_hex_digits_only_as_an_id() -> None:
+    """int(text, 16) alone would read a sign, a 0x prefix or underscores as an ID."""
+    valid = parse_candump_line("(1.5) can0 1A2#0011223344556677")
+    assert valid is not None and valid.arbitration_id == 0x1A2
+    for identifier in ("-12", "+12", "0x1", "1_2", "-1", "0x123", "1_234567"):
+        for data in ("0011223344556677", "00"):  # the 8-byte fast path and the general one
+            line = f"(1.5) can0 {identifier}#{data}"
+            assert parse_candump_line(line) is None, line
+
+
 def test_playback_honours_timestamps_and_sends_only_inputs(recording: Path,
                                                           tmp_path: Path) -> None:
     lines = [line for line in recording.read_text().splitlines(keepends=True)

@@ -112,6 +112,9 @@ _CLASSIC_FRAME_LENGTH = len("123#0011223344556677")
 # The IDs of the fast path by their text: a log holds a handful of them, and a dict hit costs
 # a quarter of int(text, 16). Filled on first sight with what int() gives (bounded: 3 chars).
 _STANDARD_IDS: dict[str, int] = {}
+# int(text, 16) also takes a sign, a 0x prefix and underscores ("-12", "0x1", "1_2"): an ID
+# is hex digits only.
+_HEX_DIGITS = frozenset("0123456789abcdefABCDEF")
 
 
 def parse_candump_line(line: str) -> can.Message | None:
@@ -128,6 +131,8 @@ def parse_candump_line(line: str) -> can.Message | None:
                 timestamp = float(stamp[1:-1])
                 can_id = _STANDARD_IDS.get(identifier)
                 if can_id is None:
+                    if not _HEX_DIGITS.issuperset(identifier):
+                        return None
                     can_id = _STANDARD_IDS[identifier] = int(identifier, 16)
                 # 16 characters and no whitespace (split): 8 bytes, or ValueError
                 payload = bytearray.fromhex(frame[4:])  # can.Message keeps a bytearray as is
@@ -150,7 +155,7 @@ def _parse_general(parts: list[str]) -> can.Message | None:
     if len(stamp) < 3 or stamp[0] != "(" or stamp[-1] != ")":
         return None
     identifier, separator, data = frame.partition("#")
-    if not separator or not 1 <= len(identifier) <= 8:
+    if not separator or not 1 <= len(identifier) <= 8 or not _HEX_DIGITS.issuperset(identifier):
         return None
     try:
         timestamp = float(stamp[1:-1])
