@@ -42,14 +42,16 @@ class NavigationFault(IntFlag):
     GIVE_UP_LOST = 16  # no line for navigation.lost_max_time_s after the lines were lost
 
 
-TURN_BEGIN_STATES = (NavState.LEFT_TURN_BEGIN, NavState.RIGHT_TURN_BEGIN)
-TURN_MID_STATES = (NavState.LEFT_TURN_MID, NavState.RIGHT_TURN_MID)
-TURN_MERGE_STATES = (NavState.LEFT_TURN_MERGE, NavState.RIGHT_TURN_MERGE)
-PASS_STATES = (NavState.FORWARD, NavState.BACKWARD)
-ROTATION_STATES = TURN_BEGIN_STATES + TURN_MERGE_STATES
-LINEAR_STATES = PASS_STATES + TURN_MID_STATES
+# Frozensets: the state machine asks ``state in …`` a dozen times a step, and a frozenset
+# answers with one hash where a tuple compares member by member.
+TURN_BEGIN_STATES = frozenset((NavState.LEFT_TURN_BEGIN, NavState.RIGHT_TURN_BEGIN))
+TURN_MID_STATES = frozenset((NavState.LEFT_TURN_MID, NavState.RIGHT_TURN_MID))
+TURN_MERGE_STATES = frozenset((NavState.LEFT_TURN_MERGE, NavState.RIGHT_TURN_MERGE))
+PASS_STATES = frozenset((NavState.FORWARD, NavState.BACKWARD))
+ROTATION_STATES = TURN_BEGIN_STATES | TURN_MERGE_STATES
+LINEAR_STATES = PASS_STATES | TURN_MID_STATES
 # States that command (0, 0) and wait for the wheels to be measured stopped.
-WAITING_STATES = (NavState.INITIAL, NavState.LINEAR_STOP, NavState.ANGULAR_STOP)
+WAITING_STATES = frozenset((NavState.INITIAL, NavState.LINEAR_STOP, NavState.ANGULAR_STOP))
 
 
 def motion_of(state: NavState) -> Motion:

@@ -62,8 +62,8 @@ _MID = {True: NavState.LEFT_TURN_MID, False: NavState.RIGHT_TURN_MID}
 _MERGE = {True: NavState.LEFT_TURN_MERGE, False: NavState.RIGHT_TURN_MERGE}
 _MOTION = {state: motion_of(state) for state in NavState}
 # Hot-path constants. An enum member read from its class (``NavState.FORWARD``) costs about
-# 85 ns in Python 3.11 (the EnumType lookup), a module global about 10 ns; a frozenset
-# answers ``in`` with one hash where a tuple compares member by member. A step reads a dozen.
+# 85 ns in Python 3.11 (the EnumType lookup), a module global about 10 ns. A step reads a
+# dozen. (The state groups of nav_state are frozensets already.)
 _INITIAL = NavState.INITIAL
 _FORWARD = NavState.FORWARD
 _BACKWARD = NavState.BACKWARD
@@ -73,12 +73,6 @@ _END = NavState.END
 _NO_FAULT = NavigationFault.NONE
 _STOP = Motion.STOP
 _ROTATION = Motion.ROTATION
-_PASS_STATES = frozenset(PASS_STATES)
-_ROTATION_STATES = frozenset(ROTATION_STATES)
-_TURN_BEGIN_STATES = frozenset(TURN_BEGIN_STATES)
-_TURN_MID_STATES = frozenset(TURN_MID_STATES)
-_TURN_MERGE_STATES = frozenset(TURN_MERGE_STATES)
-_WAITING_STATES = frozenset(WAITING_STATES)
 _STOP_STATES = frozenset((_LINEAR_STOP, _ANGULAR_STOP))
 # Entering these starts no phase: the give-up odometry keeps counting the interrupted one.
 _NO_PHASE_STATES = frozenset((_LINEAR_STOP, _ANGULAR_STOP, _INITIAL, _END))
@@ -224,17 +218,17 @@ class NavigationStateMachine:
     def _update(self, inputs: NavigationInputs, now: float, new_cycle: bool) -> None:
         state = self._state
         navigation = self._navigation
-        if state in _WAITING_STATES and not self._stopped_once \
+        if state in WAITING_STATES and not self._stopped_once \
                 and now - self._entry_time >= navigation.stop_timeout_s:
             self._fault = NavigationFault.STOP_TIMEOUT
             return
-        if state in _PASS_STATES and self._phase_distance > navigation.pass_max_distance:
+        if state in PASS_STATES and self._phase_distance > navigation.pass_max_distance:
             self._fault = NavigationFault.GIVE_UP_PASS
             return
-        if state in _TURN_MID_STATES and self._phase_distance > navigation.turn_mid_max_distance:
+        if state in TURN_MID_STATES and self._phase_distance > navigation.turn_mid_max_distance:
             self._fault = NavigationFault.GIVE_UP_TURN_MID
             return
-        if state in _ROTATION_STATES and (self._phase_angle > navigation.rotation_max_angle
+        if state in ROTATION_STATES and (self._phase_angle > navigation.rotation_max_angle
                                          or self._phase_time > navigation.rotation_max_time_s):
             self._fault = NavigationFault.GIVE_UP_ROTATION
             return
@@ -271,7 +265,7 @@ class NavigationStateMachine:
                     self._enter(target, inputs, now, continues=continues)
                 else:
                     self._enter(target, inputs, now, continues=False)
-        elif state in _PASS_STATES:
+        elif state in PASS_STATES:
             if left.valid or right.valid:
                 self._steer(left, right, backward=state == _BACKWARD)
             if new_cycle:
@@ -297,7 +291,7 @@ class NavigationStateMachine:
         elif state in _STOP_STATES:
             if self._stopped:
                 self._enter(self._pending, inputs, now, continues=False)
-        elif state in _TURN_BEGIN_STATES:
+        elif state in TURN_BEGIN_STATES:
             # A line joining stems of two rows seen end-on gives a false θ for a cycle:
             # trust θ only after odometry has rotated a share of the angle (0 = always).
             rotated = self._phase_angle >= self._navigation.turn_begin_min_rotation \
@@ -308,7 +302,7 @@ class NavigationStateMachine:
                     else theta <= -self._begin_angle
                 if done:
                     self._stop_then(_ANGULAR_STOP, _MID[self._turn_left], inputs, now)
-        elif state in _TURN_MID_STATES:
+        elif state in TURN_MID_STATES:
             # Turn Mid moves straight: distance × |sin θ at entry| is the travel across the
             # rows. Offsets (0 = off) bound where the intercept switch may fire: not before
             # the next row can be reached (a noisy fit of a distant row), and at the latest
@@ -319,7 +313,7 @@ class NavigationStateMachine:
             if (switched and lateral >= navigation.turn_mid_min_offset) \
                     or 0.0 < navigation.turn_mid_max_offset <= lateral:
                 self._stop_then(_LINEAR_STOP, _MERGE[self._turn_left], inputs, now)
-        elif state in _TURN_MERGE_STATES and new_cycle and (left.valid or right.valid):
+        elif state in TURN_MERGE_STATES and new_cycle and (left.valid or right.valid):
             theta = geometry.heading(left, right)
             merge_angle = self._navigation.turn_merge_angle
             done = theta <= -merge_angle if self._turn_left else theta >= merge_angle
@@ -427,7 +421,7 @@ class NavigationStateMachine:
             return
         self._phase_distance += abs(0.5 * (speed_left + speed_right)) * elapsed
         self._phase_angle += abs((speed_right - speed_left) / self._track_width) * elapsed
-        if self._state in _ROTATION_STATES:
+        if self._state in ROTATION_STATES:
             self._phase_time += elapsed
 
     def _detect_stop(self, inputs: NavigationInputs, now: float) -> None:
@@ -487,7 +481,7 @@ class NavigationStateMachine:
         self._wheels_below = False
         self._stopped = False
         self._stopped_once = False
-        if state in _PASS_STATES:
+        if state in PASS_STATES:
             self._sense = 1 if state == _FORWARD else -1
             self._end_of_row_count = 0
             self._end_left.reset()
@@ -501,7 +495,7 @@ class NavigationStateMachine:
         self._phase_distance = 0.0
         self._phase_angle = 0.0
         self._phase_time = 0.0
-        if state in _TURN_MID_STATES:
+        if state in TURN_MID_STATES:
             # The row just left is a corridor row: a farther line (seen through a gap in it)
             # is not stored. No valid tracked line on entry: 0 makes the first valid one the
             # stored value.
@@ -525,9 +519,9 @@ class NavigationStateMachine:
             left, right = -self._pass_left, -self._pass_right
         elif motion == _ROTATION:
             speed = self._navigation.turn_speed
-            anticlockwise = self._turn_left == (state in _TURN_BEGIN_STATES)
+            anticlockwise = self._turn_left == (state in TURN_BEGIN_STATES)
             left, right = (-speed, speed) if anticlockwise else (speed, -speed)
-        elif state in _TURN_MID_STATES:
+        elif state in TURN_MID_STATES:
             left = right = self._navigation.turn_speed * self._sense
         output.state = state
         output.left = left

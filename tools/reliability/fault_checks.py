@@ -43,8 +43,8 @@ from tools.reliability.fault_injection import (
 from tools.reliability.fault_scenarios import DRIVER_STOP_S, FaultScenario, Recovery
 
 QUANTUM = 0.001 + 1e-9  # WHEEL_COMMAND resolution, m/s
-MOTION_STATES = PASS_STATES + TURN_MID_STATES + ROTATION_STATES
-TURN_STATES = TURN_BEGIN_STATES + TURN_MID_STATES + TURN_MERGE_STATES
+MOTION_STATES = PASS_STATES | TURN_MID_STATES | ROTATION_STATES
+TURN_STATES = TURN_BEGIN_STATES | TURN_MID_STATES | TURN_MERGE_STATES
 HELD_SUPERVISOR = (SupervisorState.PAUSED, SupervisorState.FAULT, SupervisorState.ESTOP)
 NO_STOP_WINDOW_S = 1.0  # CONTINUES: no (0, 0) in a motion state this long after the onset
 
