@@ -20,7 +20,7 @@ from firmware.fault_monitor import Fault
 from firmware.nav_state import NavState
 from firmware.runtime import NullPort, Runtime
 from firmware.supervisor import SupervisorState
-from firmware.time_base import MICROSECONDS, cycle_time_us
+from firmware.time_base import MICROSECONDS, cycle_time_us, to_microseconds
 from tools.replay.collector_pause import collector_paused
 
 WHEEL_COMMAND_ID = 0x200
@@ -97,13 +97,13 @@ class ReplayEngine:
             if message.is_error_frame:
                 continue
             if frame_id in OUTPUT_ID_SET and not message.is_extended_id:
-                record_output(OutputFrame(round(message.timestamp * MICROSECONDS), frame_id,
+                record_output(OutputFrame(to_microseconds(message.timestamp), frame_id,
                                           bytes(message.data)))
                 continue
             if frame_id not in input_ids:
                 result.ignored_frames += 1
                 continue
-            stamp_us = round(message.timestamp * MICROSECONDS)  # to_microseconds
+            stamp_us = to_microseconds(message.timestamp)
             if start_us is None:
                 start_us = cycle_us = stamp_us
                 result.start_time = stamp_us / MICROSECONDS
