@@ -119,9 +119,6 @@ class Runtime:
         self._receive_states: tuple[MessageState, ...] = tuple(
             state for owner in (self.perception, self.motor, self.operator)
             for state in owner.states.values())
-        # The reject counters of every receive state (lists mutated in place, never replaced).
-        self._reject_counters: tuple[list[int], ...] = tuple(
-            state.rejects for state in self._receive_states)
         self._perception_sequence = 0  # last cycle copied into the navigation inputs
         self._fault_perception_sequence = 0  # last cycle the fault monitor has seen
         self._motor_sequence = 0
@@ -185,8 +182,8 @@ class Runtime:
     def rejected_frames(self) -> int:
         """Everything refused, by any reason, plus the dropped perception cycles (report)."""
         total = self.perception.dropped_cycles
-        for rejects in self._reject_counters:
-            total += sum(rejects)
+        for state in self._receive_states:
+            total += sum(state.rejects)
         return total
 
     @property
