@@ -85,7 +85,7 @@ def test_memory_does_not_grow(report: SoakReport) -> None:
     assert product.second_blocks <= TRACE_BLOCKS_LIMIT, product.top
     assert product.second_bytes <= TRACE_BYTES_LIMIT, product.top
     # The first window did trace the hot path (its records exist), so 0 added means something.
-    assert areas["firmware+drivers"].first_blocks > 0
+    assert product.first_blocks > 0
 
 
 class LeakyRuntime(TimedRuntime):
